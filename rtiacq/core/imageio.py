@@ -1,0 +1,384 @@
+"""Image I/O: JPEG/PNG/TIFF at 8 and 16 bits through OpenCV, camera RAW through rawpy.
+
+Pixels travel in **RGB** order (OpenCV's BGR is converted here and nowhere else), at their
+native depth (uint8 or uint16), tagged with their encoding: 8-bit files are sRGB-encoded;
+16-bit PNG/TIFF are linear unless they carry an sRGB ICC profile (or an sRGB chunk), or the
+caller says ``space="srgb"``; RAW is linear (INTERFACES.md §1).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from rtiacq.core.atomic import atomic_path
+from rtiacq.core.colour import linear_to_srgb, srgb_to_linear
+from rtiacq.core.errors import InputError
+
+#: Extensions read through OpenCV.
+RASTER_EXTENSIONS = frozenset({".jpg", ".jpeg", ".png", ".tif", ".tiff"})
+#: Extensions read through rawpy (anything LibRaw opens; this list decides what a folder holds).
+RAW_EXTENSIONS = frozenset({
+    ".dng", ".nef", ".nrw", ".cr2", ".cr3", ".crw", ".arw", ".srf", ".sr2", ".orf", ".rw2",
+    ".raf", ".kdc", ".dcr", ".dcs", ".k25", ".mrw", ".pef", ".srw", ".x3f", ".3fr", ".erf",
+    ".mef", ".mos", ".iiq", ".rwl", ".raw", ".rwz", ".gpr",
+})
+IMAGE_EXTENSIONS = RASTER_EXTENSIONS | RAW_EXTENSIONS
+
+_JPEG_EOI = b"\xff\xd9"
+_PNG_IEND = b"\x00\x00\x00\x00IEND\xaeB`\x82"
+
+
+@dataclass(frozen=True)
+class Decoded:
+    """One decoded image.
+
+    Attributes
+    ----------
+    pixels : ndarray
+        (H, W, 3) uint8 or uint16, RGB, native depth.
+    encoding : str
+        ``"srgb"`` or ``"linear"``.
+    path : str
+        The file it came from.
+    """
+
+    pixels: np.ndarray
+    encoding: str
+    path: str
+
+
+def is_raw(path: str | os.PathLike) -> bool:
+    """True when the extension is a camera RAW one (see :data:`RAW_EXTENSIONS`)."""
+    return Path(path).suffix.lower() in RAW_EXTENSIONS
+
+
+def is_image(path: str | os.PathLike) -> bool:
+    """True for the extensions :func:`read_image` reads."""
+    return Path(path).suffix.lower() in IMAGE_EXTENSIONS
+
+
+# ---------------------------------------------------------------- reading
+
+def read_image(path: str | os.PathLike, *, space: str = "auto",
+               raw_wb: tuple[float, float, float, float] | None = None) -> Decoded:
+    """Decode an image file once, at its native depth.
+
+    Parameters
+    ----------
+    path : path-like
+        JPEG, PNG, TIFF (8 or 16 bit) or camera RAW.
+    space : {"auto", "srgb", "linear"}
+        Encoding of the pixel values; ``"auto"`` follows INTERFACES.md §1. 8-bit files are
+        always sRGB and RAW always linear, whatever is asked.
+    raw_wb : 4 floats, optional
+        RAW only: the white-balance multipliers (R, G, B, G2) applied to every frame of a stack.
+        Default: the camera model's daylight multipliers (fixed per camera, so one balance for
+        the whole stack), or all ones when LibRaw has none.
+
+    Returns
+    -------
+    Decoded
+        ``pixels`` (H, W, 3) uint8/uint16 RGB, ``encoding``, ``path``.
+
+    Raises
+    ------
+    InputError
+        Missing, unreadable, truncated or unsupported file (one line naming it).
+    """
+    if space not in ("auto", "srgb", "linear"):
+        raise ValueError(f"space must be auto, srgb or linear, not {space!r}")
+    p = Path(path)
+    if is_raw(p):
+        return Decoded(_read_raw(p, raw_wb), "linear", str(p))
+    if p.suffix.lower() not in RASTER_EXTENSIONS:
+        raise InputError(f"not an image rtiacq reads (extension {p.suffix or 'none'}); use "
+                         f"JPEG, PNG, TIFF or camera RAW", path=p)
+    data = _read_bytes(p)
+    pixels = _decode_raster(p, data)
+    if pixels.dtype == np.uint8:
+        encoding = "srgb"
+    elif space != "auto":
+        encoding = space
+    else:
+        encoding = "srgb" if _has_srgb_profile(p) else "linear"
+    return Decoded(pixels, encoding, str(p))
+
+
+def _read_bytes(p: Path) -> bytes:
+    try:
+        return p.read_bytes()
+    except FileNotFoundError:
+        raise InputError("image file not found", path=p) from None
+    except OSError as exc:
+        raise InputError(f"cannot read image: {exc.strerror or exc}", path=p) from None
+
+
+def _decode_raster(p: Path, data: bytes) -> np.ndarray:
+    import cv2
+
+    if not data:
+        raise InputError("image file is empty", path=p)
+    ext = p.suffix.lower()
+    if ext in (".jpg", ".jpeg"):
+        _check_jpeg_complete(p, data)
+    elif ext == ".png":
+        _check_png_complete(p, data)
+    buf = np.frombuffer(data, dtype=np.uint8)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise InputError("cannot decode image (corrupt, truncated or unsupported)", path=p)
+    if img.dtype not in (np.uint8, np.uint16):
+        raise InputError(f"unsupported sample type {img.dtype}; use 8- or 16-bit integers",
+                         path=p)
+    if img.ndim == 2:
+        img = np.repeat(img[:, :, None], 3, axis=2)
+    elif img.shape[2] == 1:
+        img = np.repeat(img, 3, axis=2)
+    elif img.shape[2] == 4:
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2RGB)
+    elif img.shape[2] == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+    else:
+        raise InputError(f"unsupported channel count {img.shape[2]}", path=p)
+    return np.ascontiguousarray(img)
+
+
+def _check_jpeg_complete(p: Path, data: bytes) -> None:
+    if data[:2] != b"\xff\xd8":
+        raise InputError("not a JPEG file (no SOI marker)", path=p)
+    tail = data.rstrip(b"\x00\r\n \t")
+    if tail.endswith(_JPEG_EOI):
+        return
+    # some cameras append data after EOI: decide by a strict full decode with Pillow
+    import io
+
+    from PIL import Image, ImageFile
+
+    ImageFile.LOAD_TRUNCATED_IMAGES = False
+    try:
+        with Image.open(io.BytesIO(data)) as im:
+            im.load()
+    except Exception:
+        raise InputError("truncated JPEG (no end-of-image marker); re-copy the file",
+                         path=p) from None
+
+
+def _check_png_complete(p: Path, data: bytes) -> None:
+    if data[:8] != b"\x89PNG\r\n\x1a\n":
+        raise InputError("not a PNG file (bad signature)", path=p)
+    if not data.endswith(_PNG_IEND):
+        raise InputError("truncated PNG (no IEND chunk); re-copy the file", path=p)
+
+
+def _has_srgb_profile(p: Path) -> bool:
+    """True when a PNG/TIFF carries an sRGB ICC profile (or a PNG sRGB chunk)."""
+    icc = None
+    ext = p.suffix.lower()
+    if ext in (".tif", ".tiff"):
+        import tifffile
+
+        try:
+            with tifffile.TiffFile(p) as tf:
+                tag = tf.pages[0].tags.get("InterColorProfile")
+                icc = None if tag is None else bytes(tag.value)
+        except Exception:
+            icc = None
+    else:
+        from PIL import Image
+
+        try:
+            with Image.open(p) as im:
+                if "srgb" in im.info:
+                    return True
+                icc = im.info.get("icc_profile")
+        except Exception:
+            icc = None
+    return bool(icc) and _icc_is_srgb(icc)
+
+
+def _icc_is_srgb(icc: bytes) -> bool:
+    # the description ('desc' ASCII or 'mluc' UTF-16BE) names sRGB in every common sRGB profile
+    return b"sRGB" in icc or "sRGB".encode("utf-16-be") in icc
+
+
+def _raw_module():
+    try:
+        import rawpy
+    except ImportError:  # pragma: no cover - rawpy is a dependency
+        raise InputError("camera RAW needs rawpy; pip install rawpy") from None
+    return rawpy
+
+
+def _read_raw(p: Path, raw_wb: tuple[float, float, float, float] | None) -> np.ndarray:
+    rawpy = _raw_module()
+    if not p.exists():
+        raise InputError("image file not found", path=p)
+    try:
+        with rawpy.imread(str(p)) as raw:
+            wb = list(raw_wb) if raw_wb is not None else _default_wb(raw)
+            rgb = raw.postprocess(gamma=(1, 1), no_auto_bright=True, output_bps=16,
+                                  use_camera_wb=False, use_auto_wb=False, user_wb=wb,
+                                  output_color=rawpy.ColorSpace.sRGB)
+    except (rawpy.LibRawError, OSError, ValueError) as exc:
+        name = type(exc).__name__
+        raise InputError(f"unknown or unreadable camera RAW ({name}); convert it to 16-bit "
+                         f"TIFF or DNG", path=p) from None
+    return np.ascontiguousarray(rgb, dtype=np.uint16)
+
+
+def _default_wb(raw) -> list[float]:
+    wb = [float(x) for x in raw.daylight_whitebalance]
+    if len(wb) != 4 or wb[1] <= 0 or min(wb[:3]) <= 0:
+        return [1.0, 1.0, 1.0, 1.0]
+    if wb[3] <= 0:
+        wb[3] = wb[1]
+    g = wb[1]
+    return [w / g for w in wb]
+
+
+def image_size(path: str | os.PathLike) -> tuple[int, int]:
+    """(W, H) of an image in pixels, from the header where possible (RAW: as decoded).
+
+    Raises :class:`InputError` when the file cannot be opened as an image.
+    """
+    p = Path(path)
+    if is_raw(p):
+        rawpy = _raw_module()
+        try:
+            with rawpy.imread(str(p)) as raw:
+                s = raw.sizes
+                w, h = int(s.width), int(s.height)
+                return (h, w) if s.flip in (5, 6) else (w, h)
+        except (rawpy.LibRawError, OSError, ValueError):
+            raise InputError("unknown or unreadable camera RAW", path=p) from None
+    from PIL import Image
+
+    try:
+        with Image.open(p) as im:
+            return int(im.size[0]), int(im.size[1])
+    except FileNotFoundError:
+        raise InputError("image file not found", path=p) from None
+    except Exception:
+        pass
+    px = read_image(p).pixels  # Pillow cannot parse some 16-bit TIFFs: decode fully
+    return int(px.shape[1]), int(px.shape[0])
+
+
+# ---------------------------------------------------------------- conversion
+
+@lru_cache(maxsize=8)
+def _lut(bits: int, conversion: str) -> np.ndarray:
+    levels = np.arange(2 ** bits, dtype=np.float64) / (2 ** bits - 1)
+    if conversion == "decode":
+        levels = srgb_to_linear(levels)
+    elif conversion == "encode":
+        levels = linear_to_srgb(levels)
+    out = levels.astype(np.float32)
+    out.setflags(write=False)
+    return out
+
+
+def to_float(pixels: np.ndarray, encoding: str, *, space: str = "linear",
+             out: np.ndarray | None = None) -> np.ndarray:
+    """Native-depth pixels → float32 in [0, 1] in the asked space.
+
+    Parameters
+    ----------
+    pixels : ndarray
+        uint8 or uint16 (any shape, usually (H, W, 3) or (N, h, W, 3)); float input is taken
+        as already scaled to [0, 1].
+    encoding : {"srgb", "linear"}
+        How ``pixels`` are encoded.
+    space : {"linear", "srgb"}
+        The space wanted.
+    out : ndarray, optional
+        float32 array of the same shape to write into (reused buffer).
+
+    Returns
+    -------
+    ndarray
+        float32, same shape, values in [0, 1] (float input: not clipped).
+    """
+    if encoding not in ("srgb", "linear") or space not in ("srgb", "linear"):
+        raise ValueError("encoding and space must be 'srgb' or 'linear'")
+    conversion = "none" if encoding == space else ("decode" if encoding == "srgb" else "encode")
+    if pixels.dtype in (np.uint8, np.uint16):
+        lut = _lut(8 if pixels.dtype == np.uint8 else 16, conversion)
+        return np.take(lut, pixels, out=out)
+    f = np.asarray(pixels, dtype=np.float32)
+    if conversion == "decode":
+        f = srgb_to_linear(f)
+    elif conversion == "encode":
+        f = linear_to_srgb(np.clip(f, 0, None))
+    if out is not None:
+        out[...] = f
+        return out
+    return f
+
+
+def read_float(path: str | os.PathLike, *, space: str = "linear",
+               input_space: str = "auto") -> np.ndarray:
+    """Read an image as float32 (H, W, 3) in [0, 1], in ``space`` ("linear" or "srgb")."""
+    d = read_image(path, space=input_space)
+    return to_float(d.pixels, d.encoding, space=space)
+
+
+# ---------------------------------------------------------------- writing
+
+def write_image(path: str | os.PathLike, rgb: np.ndarray, *, bits: int = 8,
+                quality: int = 95) -> None:
+    """Write an RGB image atomically (.jpg, .png, .tif).
+
+    Parameters
+    ----------
+    path : path-like
+        Output file; the extension picks the codec. JPEG is 8-bit only.
+    rgb : ndarray
+        (H, W, 3) or (H, W). Float input in [0, 1] is clipped and quantised to ``bits``
+        (values written as given: encode first if the file should be sRGB); integer input
+        (uint8/uint16) is written as is and sets the depth.
+    bits : {8, 16}
+        Depth for float input.
+    quality : int
+        JPEG quality 0–100.
+    """
+    import cv2
+
+    p = Path(path)
+    ext = p.suffix.lower()
+    if ext not in RASTER_EXTENSIONS:
+        raise InputError(f"cannot write images with extension {ext or 'none'}; use .jpg, "
+                         f".png or .tif", path=p)
+    a = np.asarray(rgb)
+    if a.dtype.kind == "f":
+        if bits not in (8, 16):
+            raise ValueError("bits must be 8 or 16")
+        top = 2 ** bits - 1
+        a = np.rint(np.clip(a, 0.0, 1.0) * top).astype(np.uint8 if bits == 8 else np.uint16)
+    elif a.dtype not in (np.uint8, np.uint16):
+        raise ValueError(f"integer images must be uint8 or uint16, not {a.dtype}")
+    if ext in (".jpg", ".jpeg") and a.dtype != np.uint8:
+        raise InputError("JPEG holds 8 bits only; write 16-bit data as .png or .tif", path=p)
+    if a.ndim == 3 and a.shape[2] == 3:
+        a = cv2.cvtColor(np.ascontiguousarray(a), cv2.COLOR_RGB2BGR)
+    elif a.ndim == 3 and a.shape[2] == 1:
+        a = a[:, :, 0]
+    elif a.ndim != 2:
+        raise ValueError(f"expected (H, W, 3) or (H, W), got shape {a.shape}")
+    params: list[int] = []
+    if ext in (".jpg", ".jpeg"):
+        params = [cv2.IMWRITE_JPEG_QUALITY, int(quality)]
+    with atomic_path(p) as tmp:
+        ok, buf = cv2.imencode(ext, a, params)
+        if not ok:
+            raise InputError("OpenCV could not encode the image", path=p)
+        with open(tmp, "wb") as fh:
+            fh.write(buf.tobytes())
