@@ -1,0 +1,113 @@
+"""Shared PCA engine of the RBF and bilinear fitters (Relight ``mrgb``, CALIBRATION.md §5c–d).
+
+Pass 1 samples pixels (seeded, about ``n_samples`` of them) and computes the mean and the first
+``planes`` principal components of the per-pixel vectors (D values × 3 colours, after an
+optional linear resampling ``T`` (D, N) of the N samples); pass 2 projects every pixel with one
+matrix multiply per band: ``q = E·(T b − μ)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rtiacq.core.errors import FitError
+from rtiacq.fit._poly import band_rows
+from rtiacq.fit.lights import (
+    ClipCounter,
+    FitLights,
+    Stack,
+    blended_apply,
+    node_operators,
+    prepared_bands,
+)
+from rtiacq.fit.sinks import ArraySink, CoeffSink
+
+
+def _transformed(X: np.ndarray, T: np.ndarray | None, ops: np.ndarray | None,
+                 lights: FitLights, v0: int) -> np.ndarray:
+    """(P, D·3) float32 vectors of a band X (N, h, W, 3)."""
+    n, h, w, _ = X.shape
+    if ops is not None:
+        y = blended_apply(ops, lights.lightfield.grid_u, lights.lightfield.grid_v, X, v0)
+        return y.reshape(h * w, -1)                                  # (P, D, 3) → (P, 3D)
+    Xp = np.moveaxis(X.reshape(n, h * w, 3), 1, 0)                   # (P, N, 3) view
+    if T is None:
+        return Xp.reshape(h * w, n * 3)
+    y = T.astype(np.float32) @ X.reshape(n, -1)                      # (D, P·3), one BLAS call
+    return np.ascontiguousarray(np.moveaxis(y.reshape(-1, h * w, 3), 1, 0)).reshape(h * w, -1)
+
+
+def fit_pca(stack: Stack, lights: FitLights, *, planes: int, fit_space: str,
+            resample: np.ndarray | None = None, resample_fn=None, n_samples: int = 150_000,
+            seed: int = 0, sink: CoeffSink | None = None, budget_mb: float = 256.0):
+    """PCA fit. Returns ``(coeffs (H, W, M, 1), basis (M, D, 3), mean (D, 3), residual_rms,
+    clip counter)``.
+
+    ``resample`` (D, N): fixed linear map from the N samples to D basis samples (bilinear grid);
+    ``resample_fn(directions (N, 3)) -> (D, N)`` gives it per light-field node for per-pixel
+    lights. Without either, D = N (rbf).
+    """
+    W, H = (int(s) for s in stack.size_px)
+    n = lights.n
+    ops = None
+    if resample_fn is not None and lights.per_pixel:
+        ops = node_operators(lights, resample_fn)
+    D = n if resample is None else resample.shape[0]
+    if planes < 1 or planes > 3 * D:
+        raise FitError(f"planes must be between 1 and {3 * D} for {D} basis samples, "
+                       f"got {planes}")
+    rows = band_rows(n, W, budget_mb=budget_mb)
+    frac = min(1.0, n_samples / float(W * H))
+    rng = np.random.default_rng(seed)
+    s1 = np.zeros(3 * D)
+    s2 = np.zeros((3 * D, 3 * D))
+    count = 0
+    counter = ClipCounter()
+    for v0, v1, X in prepared_bands(stack, lights, fit_space=fit_space, rows=rows,
+                                    counter=counter):
+        sel = np.nonzero(rng.random((v1 - v0) * W) < frac)[0]
+        if sel.size == 0:
+            continue
+        if ops is not None:
+            vec = _transformed(X, None, ops, lights, v0)[sel].astype(np.float64)
+        else:
+            xs = np.moveaxis(X.reshape(n, -1, 3)[:, sel], 1, 0).astype(np.float64)  # (S, N, 3)
+            if resample is not None:
+                xs = np.moveaxis((resample @ np.moveaxis(xs, 0, 1).reshape(n, -1))
+                                 .reshape(D, len(sel), 3), 0, 1)
+            vec = xs.reshape(len(sel), -1)
+        s1 += vec.sum(axis=0)
+        s2 += vec.T @ vec
+        count += len(sel)
+    if count < 2:
+        raise FitError("too few pixels to fit a PCA basis")
+    mu = s1 / count
+    cov = s2 / count - np.outer(mu, mu)
+    evals, evecs = np.linalg.eigh(cov)
+    order = np.argsort(evals)[::-1][:planes]
+    E = evecs[:, order].T                                             # (M, 3D), unit rows
+    # sign convention: largest-magnitude entry positive (deterministic output)
+    E *= np.sign(E[np.arange(planes), np.argmax(np.abs(E), axis=1)])[:, None]
+    sink = sink or ArraySink((H, W, planes, 1))
+    E32 = E.astype(np.float32)
+    off = (E @ mu).astype(np.float32)
+    sq, cnt = 0.0, 0
+    for v0, v1, X in prepared_bands(stack, lights, fit_space=fit_space, rows=rows):
+        h = v1 - v0
+        if ops is None and resample is None:
+            # q = E·(b − μ), one multiply: (M, 3N) @ (3N, P)
+            Xt = np.ascontiguousarray(np.moveaxis(X.reshape(n, h * W, 3), 2, 1)).reshape(3 * n, -1)
+            q = E32 @ Xt - off[:, None]                                 # (M, P)
+            vec_sub = np.moveaxis(X.reshape(n, h * W, 3)[:, ::7], 1, 0).reshape(-1, 3 * n)
+        else:
+            vec = _transformed(X, resample, ops, lights, v0)           # (P, 3D)
+            q = (vec @ E32.T).T - off[:, None]
+            vec_sub = vec[::7]
+        sink.write(v0, v1, q.T.reshape(h, W, planes, 1))
+        rec = mu + q[:, ::7].T.astype(np.float64) @ E
+        r = vec_sub.astype(np.float64) - rec
+        sq += float(np.sum(r * r))
+        cnt += r.size
+    basis = E.reshape(planes, D, 3).astype(np.float32)
+    mean = mu.reshape(D, 3).astype(np.float32)
+    return sink.result(), basis, mean, float(np.sqrt(sq / max(cnt, 1))), counter
