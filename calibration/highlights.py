@@ -1,0 +1,132 @@
+"""Sub-pixel highlight centre per sphere per frame (CALIBRATION.md §1b, rtiacq method).
+
+Works on linear luminance inside the disc of normal tilt ≤ ``max_tilt_deg``: background =
+median of the disc, blob = connected component of ``Y ≥ b + ½(p − b)`` holding the peak,
+centre = ``(Y − b)``-weighted centroid over the blob dilated by 2 px; a clipped blob uses the
+plain centroid of its saturated core and is flagged. A disc whose peak hardly rises above its
+background is "in shadow" (no light from that sphere).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from calibration.scan import StackScan
+from calibration.spheres import Sphere, crop_box
+
+
+@dataclass(frozen=True)
+class Highlight:
+    """One sphere's highlight in one frame (full-resolution pixels, u right, v down).
+
+    ``position_px`` is None when in shadow; ``sigma_px`` the standard error of the centre;
+    ``spread_px`` the blob's RMS radius (second moment); ``on_rim`` when the blob touches the
+    search boundary (grazing light, less reliable).
+    """
+
+    sphere: int
+    frame: int
+    position_px: tuple[float, float] | None
+    saturated: bool
+    in_shadow: bool
+    sigma_px: float
+    spread_px: float
+    peak: float
+    on_rim: bool = False
+
+
+_DILATE = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
+
+
+def locate_highlight(y: np.ndarray, disc: np.ndarray, *, saturated_level: float,
+                     shadow_level: float, noise_floor: float = 1e-4) -> dict:
+    """Highlight in one linear crop.
+
+    Parameters
+    ----------
+    y : (h, w) float32 linear luminance.
+    disc : (h, w) bool search disc.
+    saturated_level : linear value at or above which a pixel counts as clipped.
+    shadow_level : minimum peak excess over the background for a highlight to exist.
+
+    Returns
+    -------
+    dict with ``position`` (u, v) in crop pixels or None, ``saturated``, ``sigma``,
+    ``spread``, ``peak``, ``on_rim``.
+    """
+    vals = y[disc]
+    b = float(np.median(vals))
+    noise = max(float(1.4826 * np.median(np.abs(vals - b))), noise_floor)
+    p = float(vals.max())
+    if p - b < max(shadow_level, 8.0 * noise):
+        return {"position": None, "saturated": False, "sigma": float("inf"),
+                "spread": 0.0, "peak": p, "on_rim": False}
+    ym = np.where(disc, y, b)
+    sat = p >= saturated_level
+    thr = saturated_level if sat else b + 0.5 * (p - b)
+    mask = (ym >= thr).astype(np.uint8)
+    n, lab, stats, _c = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if sat:
+        k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    else:
+        iv, iu = np.unravel_index(np.argmax(ym), ym.shape)
+        k = int(lab[iv, iu])
+    blob = (lab == k).astype(np.uint8)
+    rim = cv2.erode(disc.astype(np.uint8), _DILATE, borderValue=0)
+    on_rim = bool(np.any(blob & (1 - rim)))
+    vv, uu = np.nonzero(blob)
+    if sat:
+        w = np.ones(len(uu))
+    else:
+        grown = cv2.dilate(blob, _DILATE) & disc.astype(np.uint8)
+        vv, uu = np.nonzero(grown)
+        w = np.clip(ym[vv, uu] - b, 0, None).astype(np.float64)
+    sw = float(w.sum())
+    if sw <= 0:
+        return {"position": None, "saturated": sat, "sigma": float("inf"),
+                "spread": 0.0, "peak": p, "on_rim": on_rim}
+    cu = float((w * uu).sum() / sw)
+    cv = float((w * vv).sum() / sw)
+    d2 = (uu - cu) ** 2 + (vv - cv) ** 2
+    spread = float(np.sqrt((w * d2).sum() / sw))
+    if sat:
+        # centroid of a binary blob: boundary quantisation ~ 0.3 px / sqrt(perimeter)
+        sigma = 0.3 / np.sqrt(max(len(uu), 1)) ** 0.5 + 0.05
+    else:
+        sigma = float(noise * np.sqrt(d2.sum()) / sw) + 0.03
+    return {"position": (cu, cv), "saturated": sat, "sigma": sigma, "spread": spread,
+            "peak": p, "on_rim": on_rim}
+
+
+def find_highlights(scan: StackScan, sphere: Sphere, *, max_tilt_deg: float = 50.0,
+                    saturated_fraction: float = 0.98,
+                    shadow_fraction: float = 0.03) -> list[Highlight]:
+    """Highlights of one sphere in every frame of the scan.
+
+    A frame whose disc peak is below ``shadow_fraction`` of the brightest highlight of the
+    stack (or below 8 noise sigmas above the disc median) is in shadow.
+    """
+    box = crop_box(sphere.center_px, sphere.radius_px, scan.size_px, margin=1.05)
+    u0, v0, u1, v1 = box
+    cu, cv = sphere.center_px[0] - u0, sphere.center_px[1] - v0
+    vv, uu = np.mgrid[0:v1 - v0, 0:u1 - u0]
+    rho = np.hypot(uu - cu, vv - cv) / sphere.radius_px
+    disc = rho <= np.sin(np.radians(max_tilt_deg))
+    native = scan.crop_stack(box)
+    peak_native = native.reshape(len(native), -1)[:, disc.ravel()].max(axis=1)
+    sat_level = float(scan.to_linear(np.array([int(np.ceil(saturated_fraction * scan.full_scale))],
+                                               dtype=native.dtype))[0])
+    peaks = scan.to_linear(peak_native.astype(native.dtype))
+    shadow = shadow_fraction * float(peaks.max())
+    out = []
+    for i in range(len(native)):
+        y = scan.to_linear(native[i])
+        r = locate_highlight(y, disc, saturated_level=sat_level, shadow_level=shadow)
+        pos = None if r["position"] is None else (r["position"][0] + u0, r["position"][1] + v0)
+        out.append(Highlight(sphere.id, i, pos, bool(r["saturated"]), pos is None,
+                             float(r["sigma"]), float(r["spread"]), float(r["peak"]),
+                             bool(r["on_rim"])))
+    return out

@@ -1,0 +1,136 @@
+"""One decoding pass over a stack: reduced-resolution statistics and full-resolution gray.
+
+Each frame is decoded once (by the caller's reader); this module keeps
+
+* a reduced linear-luminance stack (``cv2.resize`` with ``INTER_AREA``) for detection and the
+  stack statistics (max, median), and
+* the full-resolution gray frames at native depth (uint8 / uint16, the encoded values), from
+  which the sub-pixel steps cut crops around the spheres and convert them to linear light.
+
+Gray is the Rec. 601 weighting of the encoded RGB (``cv2.COLOR_RGB2GRAY``), linearised with
+the stack's curve: close to linear luminance for the near-neutral highlights and rims it is
+used for.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from rtiacq.core.colour import srgb_to_linear
+from rtiacq.core.errors import InputError
+
+
+@dataclass(frozen=True)
+class StackScan:
+    """What one pass over the frames keeps.
+
+    Attributes
+    ----------
+    size_px : (W, H) of the frames.
+    scale : reduction factor of ``reduced`` (1 = full resolution).
+    reduced : (N, h, w) float32 linear luminance in [0, 1].
+    gray : (N, H, W) uint8 or uint16 encoded gray at full resolution.
+    encoding : "srgb" or "linear".
+    full_scale : 255 or 65535, the native white.
+    """
+
+    size_px: tuple[int, int]
+    scale: int
+    reduced: np.ndarray
+    gray: np.ndarray
+    encoding: str
+    full_scale: float
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.gray.shape[0])
+
+    def to_linear(self, gray: np.ndarray) -> np.ndarray:
+        """Native encoded gray values → float32 linear light in [0, 1]."""
+        return gray_to_linear(gray, self.encoding, self.full_scale)
+
+    def crop_linear(self, frame: int, box: tuple[int, int, int, int]) -> np.ndarray:
+        """Linear float32 crop ``[v0:v1, u0:u1]`` of one frame; box = (u0, v0, u1, v1)."""
+        u0, v0, u1, v1 = box
+        return self.to_linear(self.gray[frame, v0:v1, u0:u1])
+
+    def crop_stack(self, box: tuple[int, int, int, int]) -> np.ndarray:
+        """Native (N, h, w) crop of all frames."""
+        u0, v0, u1, v1 = box
+        return self.gray[:, v0:v1, u0:u1]
+
+
+_LUT8: np.ndarray | None = None
+
+
+def gray_to_linear(gray: np.ndarray, encoding: str, full_scale: float) -> np.ndarray:
+    """Encoded gray (uint8/uint16) → float32 linear values in [0, 1]."""
+    global _LUT8
+    if gray.dtype == np.uint8 and encoding == "srgb":
+        if _LUT8 is None:
+            _LUT8 = srgb_to_linear(np.arange(256, dtype=np.float64) / 255.0).astype(np.float32)
+        return _LUT8[gray]
+    x = gray.astype(np.float32) / np.float32(full_scale)
+    return srgb_to_linear(x).astype(np.float32) if encoding == "srgb" else x
+
+
+def reduction_for(size_px: tuple[int, int], *, target_px: int = 1280) -> int:
+    """Integer reduction factor so that the long side is at most about ``target_px``."""
+    return max(1, int(np.ceil(max(size_px) / float(target_px) - 1e-9)))
+
+
+def scan_frames(read_native: Callable[[int], np.ndarray], n_frames: int, *, encoding: str,
+                names: list[str] | None = None, target_px: int = 1280,
+                progress: Callable[[int], None] | None = None) -> StackScan:
+    """Decode every frame once and keep what calibration needs.
+
+    Parameters
+    ----------
+    read_native : ``i -> (H, W, 3) uint8/uint16 RGB`` decoder of frame i.
+    n_frames : number of frames.
+    encoding : "srgb" or "linear" (pixel encoding of the native values).
+    names : frame names, for error messages.
+
+    Raises
+    ------
+    InputError
+        A frame whose size differs from the first one.
+    """
+    gray = None
+    reduced = None
+    scale = 1
+    size = (0, 0)
+    full_scale = 255.0
+    for i in range(n_frames):
+        px = read_native(i)
+        g = cv2.cvtColor(px, cv2.COLOR_RGB2GRAY) if px.ndim == 3 else px
+        if gray is None:
+            h, w = g.shape
+            size = (w, h)
+            scale = reduction_for(size, target_px=target_px)
+            full_scale = 255.0 if g.dtype == np.uint8 else 65535.0
+            gray = np.empty((n_frames, h, w), dtype=g.dtype)
+            reduced = np.empty((n_frames, h // scale, w // scale), dtype=np.float32)
+        elif (g.shape[1], g.shape[0]) != size or g.dtype != gray.dtype:
+            name = names[i] if names else f"frame {i + 1}"
+            first = names[0] if names else "frame 1"
+            raise InputError(f"mismatched frame sizes: {name} is {g.shape[1]}x{g.shape[0]} "
+                             f"{g.dtype}, {first} is {size[0]}x{size[1]} {gray.dtype}; "
+                             f"remove or resize the odd frames", path=name)
+        gray[i] = g
+        if scale == 1:
+            reduced[i] = gray_to_linear(g, encoding, full_scale)
+        else:
+            hh, ww = reduced.shape[1:]
+            small = cv2.resize(g[: hh * scale, : ww * scale], (ww, hh),
+                               interpolation=cv2.INTER_AREA)
+            reduced[i] = gray_to_linear(small, encoding, full_scale)
+        if progress is not None:
+            progress(i)
+    if gray is None:
+        raise InputError("no frames to calibrate")
+    return StackScan(size, scale, reduced, gray, encoding, full_scale)

@@ -1,0 +1,223 @@
+"""Finding reflective spheres in a stack and fitting their silhouettes (CALIBRATION.md §1a).
+
+Detection works on the reduced stack of a :class:`~calibration.scan.StackScan`: every frame's
+bright specular spots (much brighter than the pixel's median over the stack) are collected,
+spots from many frames that cluster in one place form a highlight trail, and the circle around
+each trail is found by a search over centre and radius for the strongest radial edge of the
+stack's max and median images. Refinement casts rays on full-resolution crops and fits a
+robust geometric circle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+from calibration.circle import CircleFit, fit_circle, radial_edge_points
+from calibration.scan import StackScan
+
+
+@dataclass(frozen=True)
+class Sphere:
+    """A calibration sphere in full-resolution pixel coordinates (u right, v down)."""
+
+    id: int
+    center_px: tuple[float, float]
+    radius_px: float
+    kind: str = "black"
+    fit_rms_px: float = 0.0
+    center_sigma_px: float = 0.0
+    radius_sigma_px: float = 0.0
+    source: str = "auto"
+    n_edge_points: int = 0
+
+
+# ------------------------------------------------------------------------ detection
+
+def _spots(reduced: np.ndarray, med: np.ndarray, *, max_area: int) -> np.ndarray:
+    """(K, 3) spot centroids (u, v, frame) in reduced coordinates."""
+    eps = 0.02 * max(float(np.percentile(reduced.max(axis=0), 99.5)), 1e-4)
+    out = []
+    for i in range(reduced.shape[0]):
+        y = reduced[i]
+        d = y - med
+        top = float(d.max())
+        if top <= eps:
+            continue
+        mask = ((d > 0.4 * top) & (y > 10.0 * med + eps)).astype(np.uint8)
+        n, _lab, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        if n <= 1:
+            continue
+        areas = stats[1:, cv2.CC_STAT_AREA]
+        order = np.argsort(-areas)[:12]
+        for k in order:
+            if areas[k] <= max_area:
+                out.append((cents[k + 1][0], cents[k + 1][1], i))
+    return np.asarray(out, dtype=np.float64).reshape(-1, 3)
+
+
+def _radial_grad_maps(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    sm = cv2.GaussianBlur(img.astype(np.float32), (0, 0), 1.0)
+    gx = cv2.Sobel(sm, cv2.CV_32F, 1, 0, ksize=3) / 8.0
+    gy = cv2.Sobel(sm, cv2.CV_32F, 0, 1, ksize=3) / 8.0
+    mag = np.hypot(gx, gy)
+    norm = float(np.percentile(mag, 99.0)) or 1.0
+    return gx / norm, gy / norm
+
+
+def _circle_scores(maps, centres: np.ndarray, radii: np.ndarray, n_ang: int = 72) -> np.ndarray:
+    """Score (C, R): mean over angles of the clipped radial gradient magnitude."""
+    ang = np.linspace(0, 2 * np.pi, n_ang, endpoint=False)
+    ca, sa = np.cos(ang), np.sin(ang)
+    uu = centres[:, 0, None, None] + radii[None, :, None] * ca[None, None, :]
+    vv = centres[:, 1, None, None] + radii[None, :, None] * sa[None, None, :]
+    best = None
+    for gx, gy in maps:
+        sx = ndimage.map_coordinates(gx, [vv.ravel(), uu.ravel()], order=1, mode="nearest")
+        sy = ndimage.map_coordinates(gy, [vv.ravel(), uu.ravel()], order=1, mode="nearest")
+        rad = np.abs(sx.reshape(uu.shape) * ca + sy.reshape(uu.shape) * sa)
+        s = np.clip(rad, 0, 1).mean(axis=2)
+        best = s if best is None else np.maximum(best, s)
+    return best
+
+
+def _search_circle(maps, c0: np.ndarray, extent: float, r_lo: float, r_hi: float,
+                   shape: tuple[int, int]) -> tuple[np.ndarray, float, float]:
+    half = 0.6 * extent + 2.0
+    step = max(0.5, half / 10.0)
+    rstep = max(0.5, r_lo / 40.0)
+    centre = c0.astype(np.float64)
+    radii = np.arange(r_lo, r_hi + rstep, rstep)
+    for _ in range(3):
+        offs = np.arange(-half, half + 1e-9, step)
+        cu, cv = np.meshgrid(centre[0] + offs, centre[1] + offs)
+        cs = np.column_stack([cu.ravel(), cv.ravel()])
+        sc = _circle_scores(maps, cs, radii)
+        ci, ri = np.unravel_index(np.argmax(sc), sc.shape)
+        centre, r_best, score = cs[ci], radii[ri], float(sc[ci, ri])
+        half, step = 2 * step, step / 4.0
+        radii = np.arange(max(r_lo, r_best - 3 * rstep), r_best + 3 * rstep + 1e-9, rstep / 4)
+        rstep /= 4
+    return centre, float(r_best), score
+
+
+def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0,
+                   max_spheres: int = 8) -> list[tuple[tuple[float, float], float, float]]:
+    """Rough spheres from the stack: [((u, v), radius_px, score)] in full-resolution pixels.
+
+    A sphere needs a highlight trail (specular spots from at least a quarter of the frames,
+    at least 4) and a circular edge around it in the max or median image.
+    """
+    red = scan.reduced
+    n, h, w = red.shape
+    s = float(scan.scale)
+    med = np.median(red, axis=0).astype(np.float32)
+    mx = red.max(axis=0)
+    max_area = max(9, int(0.002 * h * w))
+    spots = _spots(red, med, max_area=max_area)
+    if len(spots) == 0:
+        return []
+    link = max(3, int(round(0.02 * max(h, w))))
+    acc = np.zeros((h, w), np.uint8)
+    iu = np.clip(np.round(spots[:, 0]).astype(int), 0, w - 1)
+    iv = np.clip(np.round(spots[:, 1]).astype(int), 0, h - 1)
+    acc[iv, iu] = 1
+    acc = cv2.dilate(acc, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * link + 1,) * 2))
+    ncl, lab = cv2.connectedComponents(acc, connectivity=8)
+    labels = lab[iv, iu]
+    eps = 0.01 * max(float(np.percentile(mx, 99.5)), 1e-4)
+    maps = [_radial_grad_maps(np.log(mx + eps)), _radial_grad_maps(np.log(med + eps))]
+    found = []
+    min_frames = max(4, int(np.ceil(0.25 * n)))
+    for k in range(1, ncl):
+        sel = spots[labels == k]
+        frames = np.unique(sel[:, 2])
+        if len(frames) < min_frames or len(sel) > 8 * len(frames):
+            continue
+        pts = sel[:, :2]
+        c0 = np.median(pts, axis=0)
+        extent = float(np.percentile(np.hypot(*(pts - c0).T), 90)) + 1.0
+        r_lo = max(extent * 0.55, min_radius_px / s, 3.0)
+        r_hi = min(max(extent / 0.3, 1.5 * r_lo), 0.3 * min(h, w))
+        if r_hi <= r_lo:
+            continue
+        centre, radius, score = _search_circle(maps, c0, extent, r_lo, r_hi, (h, w))
+        # a mirror sphere is specular: its pixels are far brighter in the max than the median
+        yy, xx = np.mgrid[0:h, 0:w]
+        disc = (xx - centre[0]) ** 2 + (yy - centre[1]) ** 2 <= (0.9 * radius) ** 2
+        if disc.sum() < 5:
+            continue
+        spec = float(np.median(mx[disc] / (med[disc] + eps)))
+        inside = np.hypot(*(pts - centre).T) <= 1.02 * radius
+        frames_inside = len(np.unique(sel[inside, 2]))
+        if spec < 3.0 or frames_inside < max(min_frames, 0.6 * len(frames)):
+            continue
+        found.append(((float(centre[0] * s + (s - 1) / 2), float(centre[1] * s + (s - 1) / 2)),
+                      float(radius * s), score * len(frames)))
+    found.sort(key=lambda t: -t[2])
+    # drop overlapping candidates
+    keep: list = []
+    for f in found:
+        if all(np.hypot(f[0][0] - g[0][0], f[0][1] - g[0][1]) > f[1] + g[1] for g in keep):
+            keep.append(f)
+    return keep[:max_spheres]
+
+
+# ------------------------------------------------------------------------ refinement
+
+def crop_box(center_px, radius_px: float, size_px: tuple[int, int], *,
+             margin: float = 1.35) -> tuple[int, int, int, int]:
+    """Integer box (u0, v0, u1, v1) around a sphere, clipped to the frame."""
+    w, h = size_px
+    m = margin * radius_px + 4
+    u0 = max(0, int(np.floor(center_px[0] - m)))
+    v0 = max(0, int(np.floor(center_px[1] - m)))
+    u1 = min(w, int(np.ceil(center_px[0] + m)) + 1)
+    v1 = min(h, int(np.ceil(center_px[1] + m)) + 1)
+    return u0, v0, u1, v1
+
+
+def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: int = 1,
+                  kind: str = "black", source: str = "auto", n_rays: int = 360) -> Sphere:
+    """Sub-pixel centre and radius from full-resolution crops of the stack's max and median.
+
+    Edge points along ``n_rays`` rays on each statistic; the fit with the smaller standard
+    error wins. Two rounds: ±15 % then ±5 % around the current radius.
+    """
+    box = crop_box(center_px, radius_px, scan.size_px)
+    u0, v0 = box[0], box[1]
+    native = scan.crop_stack(box)
+    mx = scan.to_linear(native.max(axis=0))
+    med = scan.to_linear(np.median(native, axis=0).astype(native.dtype))
+    eps = 0.01 * max(float(mx.max()), 1e-4)
+    images = [np.log(mx + eps), np.log(med + eps)]
+    c = np.array([center_px[0] - u0, center_px[1] - v0], dtype=np.float64)
+    r = float(radius_px)
+    best: CircleFit | None = None
+    for search in (0.15, 0.05, 0.03):
+        fits = []
+        for img in images:
+            pts, _strength = radial_edge_points(img, c, r, n_rays=n_rays, search=search,
+                                                step_px=0.25)
+            if len(pts) >= 8:
+                fits.append(fit_circle(pts, huber_px=0.5))
+        if not fits:
+            break
+        best = min(fits, key=lambda f: f.radius_sigma_px + f.center_sigma_px
+                   + 10.0 * (1.0 - f.n_points / n_rays))
+        c = np.array(best.center_px)
+        r = best.radius_px
+    if best is None:
+        return Sphere(sphere_id, (float(center_px[0]), float(center_px[1])), float(radius_px),
+                      kind, float("nan"), float("inf"), float("inf"), source, 0)
+    return Sphere(sphere_id, (float(c[0] + u0), float(c[1] + v0)), float(r), kind,
+                  best.rms_px, best.center_sigma_px, best.radius_sigma_px, source,
+                  best.n_points)
+
+
+def renumber(spheres: list[Sphere]) -> list[Sphere]:
+    """Ids 1..K in the given order."""
+    return [replace(s, id=i + 1) for i, s in enumerate(spheres)]
