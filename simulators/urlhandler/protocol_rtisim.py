@@ -1,0 +1,161 @@
+"""pyserial handler for ``rtisim://<model>[?key=value&...]`` (DEVICES.md §2a, §4).
+
+URL grammar: ``rtisim://`` then one of ``rtiacq``, ``elexol``, ``gwu``, ``nab``, ``rtipy``,
+``minirti``, then optional knobs (``rtisim://nab?boot_loss=5&latency_ms=20``). An unknown
+model, key or malformed value raises ``ValueError`` at open.
+
+The port's ``timeout`` / ``write_timeout`` are in seconds of the port's ``clock`` (virtual
+time); ``port.clock`` is made from ``time_scale`` at open unless a clock object with
+``now()`` and ``sleep(s)`` was set before. ``port.advance(s)`` moves a manual clock.
+``port.sim`` is the running :class:`~simulators.devices.engine.Engine` (LED state, events,
+``sim.firmware`` with the model's registers), kept across close/open like a real device.
+"""
+
+from __future__ import annotations
+
+import serial
+from serial.serialutil import PortNotOpenError, SerialBase, SerialException
+
+from simulators.devices import make_engine, parse_url
+from simulators.devices.clock import clock_for_scale, wait_until
+from simulators.devices.engine import INF, Vanished
+
+
+class Serial(SerialBase):
+    """An in-process simulated dome controller."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        self.clock = None
+        self.sim = None
+        self.knobs = None
+        super().__init__(*args, **kwargs)
+
+    # ------------------------------------------------------------------ setup
+    def from_url(self, url: str):
+        return parse_url(url)
+
+    def open(self) -> None:
+        if self._port is None:
+            raise SerialException("Port must be configured before it can be used.")
+        if self.is_open:
+            raise SerialException("Port is already open.")
+        knobs = self.from_url(self.portstr)
+        if self.sim is None or self.knobs != knobs:
+            self.knobs = knobs
+            self.sim = make_engine(knobs)
+        if self.clock is None:
+            self.clock = clock_for_scale(knobs.time_scale)
+        self.sim.host_baudrate = int(self._baudrate)
+        try:
+            self.sim.on_open(self.clock.now())
+        except Vanished:
+            raise SerialException(f"could not open port {self.portstr}: the simulated "
+                                  f"{knobs.model} controller is unplugged") from None
+        self.is_open = True
+
+    def close(self) -> None:
+        self.is_open = False
+
+    def _reconfigure_port(self) -> None:
+        if self.sim is not None:
+            self.sim.host_baudrate = int(self._baudrate)
+
+    def advance(self, seconds: float) -> None:
+        """Move the virtual clock (manual clock) and run the device up to then."""
+        adv = getattr(self.clock, "advance", None)
+        if adv is None:
+            raise ValueError("advance() needs the manual clock (time_scale=0)")
+        adv(seconds)
+        if self.sim is not None:
+            self.sim.run_until(self.clock.now())
+
+    @property
+    def lit(self) -> frozenset[int]:
+        """LEDs lit at the clock's present time (0-based rtiacq indices)."""
+        if self.sim is None:
+            return frozenset()
+        if not self.sim.vanished:
+            self.sim.run_until(self.clock.now())
+        return self.sim.lit
+
+    # -------------------------------------------------------------- data path
+    def _check(self):
+        if not self.is_open:
+            raise PortNotOpenError()
+        if self.sim.vanished:
+            raise SerialException(f"device reports readiness to read but returned no data "
+                                  f"(simulated {self.knobs.model} unplugged)")
+
+    @property
+    def in_waiting(self) -> int:
+        self._check()
+        self.sim.run_until(self.clock.now())
+        return self.sim.host_waiting()
+
+    def read(self, size: int = 1) -> bytes:
+        self._check()
+        timeout = self._timeout
+        deadline = INF if timeout is None else self.clock.now() + timeout
+        buf = bytearray()
+        while len(buf) < size:
+            self.sim.run_until(self.clock.now())
+            self._check()
+            buf += self.sim.host_take(size - len(buf))
+            now = self.clock.now()
+            if len(buf) >= size or now >= deadline:
+                break
+            t_next = min(self.sim.next_event_time(), deadline)
+            if t_next == INF:
+                break  # nothing can ever arrive: return instead of hanging a test
+            wait_until(self.clock, t_next)
+        return bytes(buf)
+
+    def write(self, data) -> int:
+        self._check()
+        data = bytes(data)
+        self.sim.run_until(self.clock.now())
+        try:
+            self.sim.host_write(data)
+        except Vanished:
+            raise SerialException("write failed: simulated controller unplugged") from None
+        return len(data)
+
+    def reset_input_buffer(self) -> None:
+        self._check()
+        self.sim.run_until(self.clock.now())
+        self.sim.host_take(1 << 30)
+
+    def reset_output_buffer(self) -> None:
+        self._check()
+
+    @property
+    def out_waiting(self) -> int:
+        return 0
+
+    def _update_break_state(self) -> None:
+        pass
+
+    def _update_rts_state(self) -> None:
+        pass
+
+    def _update_dtr_state(self) -> None:
+        pass
+
+    @property
+    def cts(self) -> bool:
+        return True
+
+    @property
+    def dsr(self) -> bool:
+        return True
+
+    @property
+    def ri(self) -> bool:
+        return False
+
+    @property
+    def cd(self) -> bool:
+        return True
+
+
+__all__ = ["Serial", "serial"]
