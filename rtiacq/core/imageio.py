@@ -95,7 +95,9 @@ def read_image(path: str | os.PathLike, *, space: str = "auto",
         raise ValueError(f"space must be auto, srgb or linear, not {space!r}")
     p = Path(path)
     if is_raw(p):
-        return Decoded(_read_raw(p, raw_wb), "linear", str(p))
+        from rtiacq.core.rawio import read_raw
+
+        return Decoded(read_raw(p, raw_wb=raw_wb), "linear", str(p))
     if p.suffix.lower() not in RASTER_EXTENSIONS:
         raise InputError(f"not an image rtiacq reads (extension {p.suffix or 'none'}); use "
                          f"JPEG, PNG, TIFF or camera RAW", path=p)
@@ -209,39 +211,34 @@ def _icc_is_srgb(icc: bytes) -> bool:
     return b"sRGB" in icc or "sRGB".encode("utf-16-be") in icc
 
 
-def _raw_module():
+def encoding_of(path: str | os.PathLike, *, space: str = "auto") -> str:
+    """The encoding :func:`read_image` gives a file, from its header (no full decode)."""
+    p = Path(path)
+    ext = p.suffix.lower()
+    if is_raw(p):
+        return "linear"
+    if ext in (".jpg", ".jpeg"):
+        return "srgb"
+    bits = 0
     try:
-        import rawpy
-    except ImportError:  # pragma: no cover - rawpy is a dependency
-        raise InputError("camera RAW needs rawpy; pip install rawpy") from None
-    return rawpy
+        if ext == ".png":
+            with open(p, "rb") as fh:
+                head = fh.read(26)
+            bits = head[24] if len(head) >= 25 and head[12:16] == b"IHDR" else 0
+        else:
+            import tifffile
 
-
-def _read_raw(p: Path, raw_wb: tuple[float, float, float, float] | None) -> np.ndarray:
-    rawpy = _raw_module()
-    if not p.exists():
-        raise InputError("image file not found", path=p)
-    try:
-        with rawpy.imread(str(p)) as raw:
-            wb = list(raw_wb) if raw_wb is not None else _default_wb(raw)
-            rgb = raw.postprocess(gamma=(1, 1), no_auto_bright=True, output_bps=16,
-                                  use_camera_wb=False, use_auto_wb=False, user_wb=wb,
-                                  output_color=rawpy.ColorSpace.sRGB)
-    except (rawpy.LibRawError, OSError, ValueError) as exc:
-        name = type(exc).__name__
-        raise InputError(f"unknown or unreadable camera RAW ({name}); convert it to 16-bit "
-                         f"TIFF or DNG", path=p) from None
-    return np.ascontiguousarray(rgb, dtype=np.uint16)
-
-
-def _default_wb(raw) -> list[float]:
-    wb = [float(x) for x in raw.daylight_whitebalance]
-    if len(wb) != 4 or wb[1] <= 0 or min(wb[:3]) <= 0:
-        return [1.0, 1.0, 1.0, 1.0]
-    if wb[3] <= 0:
-        wb[3] = wb[1]
-    g = wb[1]
-    return [w / g for w in wb]
+            with tifffile.TiffFile(p) as tf:
+                bits = int(tf.pages[0].bitspersample)
+    except Exception:
+        bits = 0
+    if not bits:
+        return read_image(p, space=space).encoding
+    if bits <= 8:
+        return "srgb"
+    if space != "auto":
+        return space
+    return "srgb" if _has_srgb_profile(p) else "linear"
 
 
 def image_size(path: str | os.PathLike) -> tuple[int, int]:
@@ -251,14 +248,9 @@ def image_size(path: str | os.PathLike) -> tuple[int, int]:
     """
     p = Path(path)
     if is_raw(p):
-        rawpy = _raw_module()
-        try:
-            with rawpy.imread(str(p)) as raw:
-                s = raw.sizes
-                w, h = int(s.width), int(s.height)
-                return (h, w) if s.flip in (5, 6) else (w, h)
-        except (rawpy.LibRawError, OSError, ValueError):
-            raise InputError("unknown or unreadable camera RAW", path=p) from None
+        from rtiacq.core.rawio import raw_size
+
+        return raw_size(p)
     from PIL import Image
 
     try:
