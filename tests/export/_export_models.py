@@ -9,12 +9,13 @@ from rtiacq.fit.base import Model
 from rtiacq.fit.basis import octahedral_node_directions, rbf_sigma_from_density
 
 
-def _field(rng: np.random.Generator, h: int, w: int, k: int, lo: float, hi: float) -> np.ndarray:
+def _field(rng: np.random.Generator, h: int, w: int, k: int, lo: float, hi: float,
+           noise: float = 0.2) -> np.ndarray:
     yy, xx = np.mgrid[0:h, 0:w] / max(h, w)
     out = np.empty((h, w, k))
     for i in range(k):
         a, b, c = rng.uniform(1, 6, 3)
-        out[..., i] = np.sin(a * xx + c) * np.cos(b * yy) + 0.2 * rng.standard_normal((h, w))
+        out[..., i] = np.sin(a * xx + c) * np.cos(b * yy) + noise * rng.standard_normal((h, w))
     out = (out - out.min()) / (out.max() - out.min())
     return (lo + (hi - lo) * out).astype(np.float32)
 
@@ -24,7 +25,7 @@ def lights(n: int = 30) -> np.ndarray:
 
 
 def make(model: str, *, size: tuple[int, int] = (40, 30), terms: int | None = None,
-         fit_space: str = "srgb", seed: int = 1, planes: int = 7) -> Model:
+         fit_space: str = "srgb", seed: int = 1, planes: int = 7, noise: float = 0.2) -> Model:
     """A model of kind ``model`` (ptm, lptm, hsh, rbf, bilinear) of size (W, H)."""
     rng = np.random.default_rng(seed)
     W, H = size
@@ -38,7 +39,7 @@ def make(model: str, *, size: tuple[int, int] = (40, 30), terms: int | None = No
                      chroma=_field(rng, H, W, 3, 0.05, 0.95))
     if model == "hsh":
         t = terms or 9
-        c = _field(rng, H, W, 3 * t, -0.5, 1.2).reshape(H, W, t, 3)
+        c = _field(rng, H, W, 3 * t, -0.5, 1.2, noise).reshape(H, W, t, 3)
         return Model("hsh", {"terms": t, "theta_clamp_rad": 0.01}, c, L, fit_space, size)
     if model in ("rbf", "bilinear"):
         if model == "rbf":
