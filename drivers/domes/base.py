@@ -162,14 +162,14 @@ class DomeDriver:
             pass
 
     # ------------------------------------------------------------- machinery
-    def _guarded(self, fn, *args):
+    def _guarded(self, fn, *args, **kw):
         """Run one operation: retry recoverable faults, reconnect a lost port, and
         switch everything off before any error leaves the driver."""
         attempt = 0
         while True:
             try:
                 with self.transport.lock:
-                    return fn(*args)
+                    return fn(*args, **kw)
             except DeviceLost:
                 attempt += 1
                 if attempt > self.retries:

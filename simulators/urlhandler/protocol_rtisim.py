@@ -26,7 +26,7 @@ class Serial(SerialBase):
 
     def __init__(self, *args, **kwargs) -> None:
         self.clock = None
-        self.sim = None
+        self._sim = None
         self.knobs = None
         super().__init__(*args, **kwargs)
 
@@ -40,14 +40,14 @@ class Serial(SerialBase):
         if self.is_open:
             raise SerialException("Port is already open.")
         knobs = self.from_url(self.portstr)
-        if self.sim is None or self.knobs != knobs:
+        if self._sim is None or self.knobs != knobs:
             self.knobs = knobs
-            self.sim = make_engine(knobs)
+            self._sim = make_engine(knobs)
         if self.clock is None:
             self.clock = clock_for_scale(knobs.time_scale)
-        self.sim.host_baudrate = int(self._baudrate)
+        self._sim.host_baudrate = int(self._baudrate)
         try:
-            self.sim.on_open(self.clock.now())
+            self._sim.on_open(self.clock.now())
         except Vanished:
             raise SerialException(f"could not open port {self.portstr}: the simulated "
                                   f"{knobs.model} controller is unplugged") from None
@@ -57,8 +57,8 @@ class Serial(SerialBase):
         self.is_open = False
 
     def _reconfigure_port(self) -> None:
-        if self.sim is not None:
-            self.sim.host_baudrate = int(self._baudrate)
+        if self._sim is not None:
+            self._sim.host_baudrate = int(self._baudrate)
 
     def advance(self, seconds: float) -> None:
         """Move the virtual clock (manual clock) and run the device up to then."""
@@ -66,31 +66,38 @@ class Serial(SerialBase):
         if adv is None:
             raise ValueError("advance() needs the manual clock (time_scale=0)")
         adv(seconds)
-        if self.sim is not None:
-            self.sim.run_until(self.clock.now())
+        if self._sim is not None:
+            self._sim.run_until(self.clock.now())
+
+    @property
+    def sim(self):
+        """The simulated device, run up to the clock's present time."""
+        if self._sim is not None and self.clock is not None and not self._sim.vanished:
+            self._sim.run_until(self.clock.now())
+        return self._sim
 
     @property
     def lit(self) -> frozenset[int]:
         """LEDs lit at the clock's present time (0-based rtiacq indices)."""
-        if self.sim is None:
+        if self._sim is None:
             return frozenset()
-        if not self.sim.vanished:
-            self.sim.run_until(self.clock.now())
-        return self.sim.lit
+        if not self._sim.vanished:
+            self._sim.run_until(self.clock.now())
+        return self._sim.lit
 
     # -------------------------------------------------------------- data path
     def _check(self):
         if not self.is_open:
             raise PortNotOpenError()
-        if self.sim.vanished:
+        if self._sim.vanished:
             raise SerialException(f"device reports readiness to read but returned no data "
                                   f"(simulated {self.knobs.model} unplugged)")
 
     @property
     def in_waiting(self) -> int:
         self._check()
-        self.sim.run_until(self.clock.now())
-        return self.sim.host_waiting()
+        self._sim.run_until(self.clock.now())
+        return self._sim.host_waiting()
 
     def read(self, size: int = 1) -> bytes:
         self._check()
@@ -98,13 +105,13 @@ class Serial(SerialBase):
         deadline = INF if timeout is None else self.clock.now() + timeout
         buf = bytearray()
         while len(buf) < size:
-            self.sim.run_until(self.clock.now())
+            self._sim.run_until(self.clock.now())
             self._check()
-            buf += self.sim.host_take(size - len(buf))
+            buf += self._sim.host_take(size - len(buf))
             now = self.clock.now()
             if len(buf) >= size or now >= deadline:
                 break
-            t_next = min(self.sim.next_event_time(), deadline)
+            t_next = min(self._sim.next_event_time(), deadline)
             if t_next == INF:
                 break  # nothing can ever arrive: return instead of hanging a test
             wait_until(self.clock, t_next)
@@ -113,17 +120,17 @@ class Serial(SerialBase):
     def write(self, data) -> int:
         self._check()
         data = bytes(data)
-        self.sim.run_until(self.clock.now())
+        self._sim.run_until(self.clock.now())
         try:
-            self.sim.host_write(data)
+            self._sim.host_write(data)
         except Vanished:
             raise SerialException("write failed: simulated controller unplugged") from None
         return len(data)
 
     def reset_input_buffer(self) -> None:
         self._check()
-        self.sim.run_until(self.clock.now())
-        self.sim.host_take(1 << 30)
+        self._sim.run_until(self.clock.now())
+        self._sim.host_take(1 << 30)
 
     def reset_output_buffer(self) -> None:
         self._check()
