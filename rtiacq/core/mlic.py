@@ -1,0 +1,363 @@
+"""The Multi-Light Image Collection: frames, their lights, a mask, metadata — decoded once.
+
+A stack that fits ``memory_budget_mb`` stays in memory at native depth; a larger one lives in
+one on-disk ``.npy`` cache (uint8 or uint16, (N, H, W, 3)) and is read in row bands with plain
+file reads into a reused buffer, so resident memory stays bounded (ARCHITECTURE.md, "Big
+stacks"). Values leave the MLIC as float32 in [0, 1] in the asked space.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import weakref
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rtiacq.core.errors import InputError
+from rtiacq.core.imageio import read_image, to_float
+from rtiacq.core.lightfield import LightField, read_lightfield
+
+DEFAULT_MEMORY_BUDGET_MB = 2048
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One frame: file ``name``, source ``path`` (or None), light ``direction`` (3,) float64
+    unit vector or None, ``band`` name, ``exposure_s`` (None when unknown)."""
+
+    name: str
+    path: str | None
+    direction: np.ndarray | None
+    band: str = "white"
+    exposure_s: float | None = None
+
+
+def _exposure_s(path: Path) -> float | None:
+    try:
+        from PIL import Image
+
+        with Image.open(path) as im:
+            exif = im.getexif()
+            v = exif.get_ifd(0x8769).get(33434) or exif.get(33434)
+        return float(v) if v else None
+    except Exception:
+        return None
+
+
+class _Store:
+    """Native-depth pixels (N, H, W, 3): in memory or in an on-disk ``.npy``."""
+
+    def __init__(self, shape: tuple[int, int, int, int], dtype: np.dtype, *,
+                 on_disk: bool, cache_dir: str | os.PathLike | None) -> None:
+        self.shape, self.dtype = shape, np.dtype(dtype)
+        self.path: Path | None = None
+        self.array: np.ndarray | None = None
+        self._buf: np.ndarray | None = None
+        if not on_disk:
+            self.array = np.empty(shape, self.dtype)
+            return
+        folder = Path(cache_dir) if cache_dir else Path(os.environ.get(
+            "RTIACQ_CACHE_DIR", tempfile.gettempdir()))
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(prefix="rtiacq-stack-", suffix=".npy", dir=folder)
+        os.close(fd)
+        self.path = Path(name)
+        mm = np.lib.format.open_memmap(self.path, mode="w+", dtype=self.dtype, shape=shape)
+        self.offset = int(mm.offset)
+        del mm  # header written, file sized; frames go in with plain writes
+        self._finalizer = weakref.finalize(self, _remove, self.path)
+
+    @property
+    def frame_bytes(self) -> int:
+        return int(np.prod(self.shape[1:])) * self.dtype.itemsize
+
+    def put(self, i: int, pixels: np.ndarray) -> None:
+        if self.array is not None:
+            self.array[i] = pixels
+            return
+        with open(self.path, "r+b") as fh:
+            fh.seek(self.offset + i * self.frame_bytes)
+            fh.write(np.ascontiguousarray(pixels, dtype=self.dtype).tobytes())
+
+    def frame(self, i: int) -> np.ndarray:
+        if self.array is not None:
+            return self.array[i]
+        out = np.empty(self.shape[1:], self.dtype)
+        with open(self.path, "rb") as fh:
+            fh.seek(self.offset + i * self.frame_bytes)
+            fh.readinto(memoryview(out).cast("B"))
+        return out
+
+    def band(self, v0: int, v1: int) -> np.ndarray:
+        """Rows v0…v1−1 of every frame, (N, v1 − v0, W, 3); on disk into a reused buffer."""
+        if self.array is not None:
+            return self.array[:, v0:v1]
+        n, h, w, c = self.shape
+        rows = v1 - v0
+        if self._buf is None or self._buf.shape[1] < rows:
+            self._buf = np.empty((n, rows, w, c), self.dtype)
+        buf = self._buf[:, :rows]
+        row_bytes = w * c * self.dtype.itemsize
+        with open(self.path, "rb", buffering=0) as fh:
+            for i in range(n):
+                fh.seek(self.offset + i * self.frame_bytes + v0 * row_bytes)
+                view = memoryview(self._buf[i]).cast("B")[: rows * row_bytes]
+                got = fh.readinto(view)
+                if got != rows * row_bytes:
+                    raise InputError("frame cache is truncated; rerun", path=self.path)
+        return buf
+
+    def close(self) -> None:
+        self._buf = None
+        if self.path is not None:
+            self._finalizer()
+
+
+def _remove(path: Path) -> None:
+    try:
+        path.unlink()
+    except OSError:
+        pass
+
+
+class MLIC:
+    """A stack of frames with their lights, mask and metadata.
+
+    Attributes
+    ----------
+    frames : list of Frame
+    size_px : (W, H)
+    encoding : {"srgb", "linear"}
+        How the native pixels are encoded.
+    lightfield : LightField or None
+        Per-pixel lights (frames in the same order), when calibration made one.
+    mask : ndarray or None
+        (H, W) bool, True where pixels are valid.
+    metadata : dict
+        Where the stack came from and what was chosen (notes, ``.lp``, matching, cache).
+    """
+
+    def __init__(self, frames: Sequence[Frame], store: _Store, *, encoding: str,
+                 lightfield: LightField | None = None, mask: np.ndarray | None = None,
+                 metadata: dict[str, Any] | None = None) -> None:
+        n, h, w, _ = store.shape
+        if len(frames) != n:
+            raise ValueError(f"{len(frames)} frames for a stack of {n}")
+        if encoding not in ("srgb", "linear"):
+            raise ValueError("encoding must be 'srgb' or 'linear'")
+        if lightfield is not None and lightfield.n_frames != n:
+            raise InputError(f"light field has {lightfield.n_frames} frames, the stack {n}")
+        if mask is not None and np.shape(mask) != (h, w):
+            raise ValueError(f"mask must be (H, W) = ({h}, {w}), got {np.shape(mask)}")
+        self.frames = list(frames)
+        self._store = store
+        self.encoding = encoding
+        self.lightfield = lightfield
+        self.mask = None if mask is None else np.asarray(mask, dtype=bool)
+        self.metadata = dict(metadata or {})
+        self.size_px = (w, h)
+
+    # ------------------------------------------------------------ construction
+
+    @classmethod
+    def from_arrays(cls, pixels: np.ndarray, directions: np.ndarray | None, *,
+                    encoding: str, names: Sequence[str] | None = None,
+                    lightfield: LightField | None = None, mask: np.ndarray | None = None,
+                    metadata: dict | None = None, bands: Sequence[str] | None = None,
+                    memory_budget_mb: float = DEFAULT_MEMORY_BUDGET_MB,
+                    cache_dir: str | os.PathLike | None = None) -> MLIC:
+        """A stack from pixels (N, H, W, 3) uint8/uint16 (native) or float32 in [0, 1].
+
+        ``directions`` (N, 3) are normalised; None when the lights are not known yet.
+        """
+        px = np.asarray(pixels)
+        if px.ndim != 4 or px.shape[3] != 3:
+            raise ValueError(f"pixels must be (N, H, W, 3), got {px.shape}")
+        if px.dtype not in (np.uint8, np.uint16):
+            px = px.astype(np.float32)
+        n = px.shape[0]
+        names = list(names) if names is not None else [f"image{i + 1:02d}" for i in range(n)]
+        dirs = _unit_rows(directions, n)
+        store = _Store(px.shape, px.dtype, on_disk=px.nbytes > memory_budget_mb * 2**20,
+                       cache_dir=cache_dir)
+        for i in range(n):
+            store.put(i, px[i])
+        frames = [Frame(nm, None, None if dirs is None else dirs[i],
+                        (bands[i] if bands else "white")) for i, nm in enumerate(names)]
+        meta = {"source": "arrays", "cache": None if store.path is None else str(store.path)}
+        meta.update(metadata or {})
+        return cls(frames, store, encoding=encoding, lightfield=lightfield, mask=mask,
+                   metadata=meta)
+
+    @classmethod
+    def from_folder(cls, dir: str | os.PathLike, *, lp: str | os.PathLike | None = None,
+                    space: str = "auto", band: str = "white",
+                    memory_budget_mb: float = DEFAULT_MEMORY_BUDGET_MB,
+                    cache_dir: str | os.PathLike | None = None) -> MLIC:
+        """Find the frames and lights of a folder (INTERFACES.md §1) and decode every frame
+        once, into memory or, above ``memory_budget_mb``, into the on-disk cache.
+
+        Raises :class:`InputError` (missing, unreadable, truncated, mismatched frames) and
+        :class:`FormatError` (bad `.lp`).
+        """
+        from rtiacq.core.inputs import find_input
+
+        found = find_input(dir, lp=lp, space=space)
+        paths = found.frame_paths
+        w, h = found.size_px
+        first = read_image(paths[0], space=space)
+        shape = (len(paths), h, w, 3)
+        nbytes = int(np.prod(shape)) * first.pixels.dtype.itemsize
+        store = _Store(shape, first.pixels.dtype, on_disk=nbytes > memory_budget_mb * 2**20,
+                       cache_dir=cache_dir)
+        try:
+            for i, p in enumerate(paths):
+                d = first if i == 0 else read_image(p, space=space)
+                if d.pixels.shape != (h, w, 3):
+                    raise InputError(f"mismatched frame sizes: {p.name} decodes to "
+                                     f"{d.pixels.shape[1]}x{d.pixels.shape[0]}, the frames "
+                                     f"are {w}x{h}", path=p)
+                if d.pixels.dtype != first.pixels.dtype or d.encoding != first.encoding:
+                    raise InputError(f"{p.name} is {d.pixels.dtype}/{d.encoding} but "
+                                     f"{paths[0].name} is {first.pixels.dtype}/"
+                                     f"{first.encoding}; use one depth for the stack", path=p)
+                store.put(i, d.pixels)
+        except BaseException:
+            store.close()
+            raise
+        dirs = found.directions
+        frames = [Frame(p.name, str(p), None if dirs is None else dirs[i], band, _exposure_s(p))
+                  for i, p in enumerate(paths)]
+        lf = None
+        if found.lightfield_path is not None:
+            lf = _lightfield_for(read_lightfield(found.lightfield_path), frames,
+                                 found.lightfield_path)
+        meta = {"source": "folder", "folder": str(found.folder),
+                "lp": None if found.lp_path is None else str(found.lp_path),
+                "matched_by": found.matched_by, "ignored": [str(p) for p in found.ignored],
+                "notes": list(found.notes), "calibration": found.calibration,
+                "cache": None if store.path is None else str(store.path)}
+        return cls(frames, store, encoding=first.encoding, lightfield=lf, metadata=meta)
+
+    # ------------------------------------------------------------ access
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.frames)
+
+    @property
+    def names(self) -> list[str]:
+        return [f.name for f in self.frames]
+
+    @property
+    def dtype(self) -> np.dtype:
+        """Native sample type (uint8, uint16, or float32 for float input)."""
+        return self._store.dtype
+
+    @property
+    def on_disk(self) -> bool:
+        """True when the stack lives in the on-disk cache."""
+        return self._store.path is not None
+
+    @property
+    def directions(self) -> np.ndarray | None:
+        """(N, 3) float64 unit light directions, or None if any frame has none."""
+        if any(f.direction is None for f in self.frames):
+            return None
+        return np.stack([f.direction for f in self.frames]).astype(np.float64)
+
+    def native(self, i: int) -> np.ndarray:
+        """Frame i at native depth, (H, W, 3), RGB (a read-only view for in-memory stacks)."""
+        out = self._store.frame(i)
+        if self._store.array is not None:
+            out = out.view()
+            out.flags.writeable = False
+        return out
+
+    def frame(self, i: int, *, space: str = "linear") -> np.ndarray:
+        """Frame i as float32 (H, W, 3) in [0, 1], in ``space`` ("linear" or "srgb")."""
+        return to_float(self._store.frame(i), self.encoding, space=space)
+
+    def default_band_rows(self) -> int:
+        """Rows per band so that one float32 band is about 256 MiB (at least 1)."""
+        n, (w, h) = self.n_frames, self.size_px
+        return int(max(1, min(h, (256 * 2**20) // max(1, n * w * 3 * 4))))
+
+    def bands(self, rows: int | None = None, *, space: str = "linear"
+              ) -> Iterator[tuple[int, int, np.ndarray]]:
+        """Row bands of the whole stack, top to bottom.
+
+        Yields
+        ------
+        v0, v1 : int
+            The band covers rows v0 … v1 − 1.
+        band : ndarray
+            float32 (N, v1 − v0, W, 3) in [0, 1] in ``space``; a new array per band.
+        """
+        step = int(rows) if rows else self.default_band_rows()
+        if step < 1:
+            raise ValueError("rows must be at least 1")
+        h = self.size_px[1]
+        for v0 in range(0, h, step):
+            v1 = min(h, v0 + step)
+            yield v0, v1, to_float(self._store.band(v0, v1), self.encoding, space=space)
+
+    def with_lights(self, directions: np.ndarray | None, *,
+                    lightfield: LightField | None = None) -> MLIC:
+        """A stack sharing these pixels with new lights (N, 3) and light field."""
+        dirs = _unit_rows(directions, self.n_frames)
+        frames = [Frame(f.name, f.path, None if dirs is None else dirs[i], f.band,
+                        f.exposure_s) for i, f in enumerate(self.frames)]
+        return MLIC(frames, self._store, encoding=self.encoding, lightfield=lightfield,
+                    mask=self.mask, metadata=self.metadata)
+
+    def close(self) -> None:
+        """Remove the on-disk cache (if any). Stacks sharing it become unusable."""
+        self._store.close()
+
+    def __enter__(self) -> MLIC:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        w, h = self.size_px
+        where = "on disk" if self.on_disk else "in memory"
+        return f"MLIC({self.n_frames} frames, {w}x{h}, {self.dtype}, {self.encoding}, {where})"
+
+
+def _unit_rows(directions: np.ndarray | None, n: int) -> np.ndarray | None:
+    if directions is None:
+        return None
+    d = np.asarray(directions, dtype=np.float64)
+    if d.shape != (n, 3):
+        raise ValueError(f"directions must be ({n}, 3), got {d.shape}")
+    norm = np.linalg.norm(d, axis=1, keepdims=True)
+    if np.any(norm < 1e-12) or not np.all(np.isfinite(norm)):
+        raise InputError("a light direction is zero or not finite")
+    return d / norm
+
+
+def _lightfield_for(lf: LightField, frames: list[Frame], path: Path) -> LightField:
+    """Reorder a light field to the frames (matched by name, case-insensitive)."""
+    index = {name.casefold(): k for k, name in enumerate(lf.frames)}
+    order = []
+    for f in frames:
+        k = index.get(f.name.casefold())
+        if k is None:
+            raise InputError(f"light field has no entry for frame {f.name}; recalibrate",
+                             path=path)
+        order.append(k)
+    if order == list(range(lf.n_frames)):
+        return lf
+    return LightField([lf.frames[k] for k in order], lf.grid_u, lf.grid_v,
+                      lf.directions[order], lf.intensity[order])
+
+
+__all__ = ["DEFAULT_MEMORY_BUDGET_MB", "MLIC", "Frame"]
