@@ -110,9 +110,21 @@ def test_sample_keys_against_ours(shared_data, folder, tmp_path):
     extra, missing = KNOWN_DIFFERENCES[folder]
     assert set(doc) - ours == extra
     assert ours - set(doc) == missing
-    sample = read_web(shared_data / folder)
-    if sample.model == "rbf" and sample.params.get("stored_colorspace") == "mycc":
-        return  # we write mrgb; meaning checked through the render in test_samples
+    if not folder.startswith("relight-outputs") or folder.endswith("ycc1044"):
+        return  # meaning of the larger samples' keys: test_reexport_large_samples (slow);
+        # ycc1044 is written back as mrgb, its meaning is checked by its render (test_samples)
+    _check_reexport(shared_data / folder, tmp_path)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("folder", ["openlime/rti/ptm", "openlime/rti/hsh",
+                                    "simplertidome/coin_two_spheres/output"])
+def test_reexport_large_samples(shared_data, folder, tmp_path):
+    _check_reexport(shared_data / folder, tmp_path)
+
+
+def _check_reexport(folder, tmp_path):
+    sample = read_web(folder)
     again = read_web(write_web(tmp_path / "re", sample, range_quantile=1.0, quality=100))
     light = np.array([0.3, -0.2, 0.93])
     assert _psnr(np.clip(render(again, light), 0, 1), np.clip(render(sample, light), 0, 1)) > 38.0
