@@ -1,0 +1,71 @@
+"""Decode-only baseline: the time to decode every frame of a folder with ``read_image``.
+
+``python -m rtiacq.bench decode [FOLDER] [--repeat R] [--json]``. Other benchmarks call
+:func:`decode_seconds` on their own frames and report their time as a ratio to it, since the
+machine may be shared and noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+from rtiacq.bench._timing import peak_rss_mb, print_table, timed
+from rtiacq.core.imageio import image_size, read_image
+
+
+def decode_seconds(paths: Sequence[str | os.PathLike], *, repeat: int = 1) -> float:
+    """Best wall time (s) over ``repeat`` runs to decode every file of ``paths`` once."""
+    files = [Path(p) for p in paths]
+
+    def run() -> int:
+        total = 0
+        for p in files:
+            total += read_image(p).pixels.size
+        return total
+
+    return timed(run, repeat=repeat).seconds
+
+
+def _default_folder() -> Path | None:
+    here = Path(__file__).resolve().parents[2]
+    shared = Path(os.environ.get("RTIACQ_SHARED_DATA", here.parent / "shared" / "data"))
+    cand = shared / "realrti" / "item1"
+    return cand if cand.is_dir() else None
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m rtiacq.bench decode",
+                                 description="Decode every frame of a folder; report s/MP.")
+    ap.add_argument("folder", nargs="?", help="input folder (INTERFACES.md §1); default: "
+                                              "../shared/data/realrti/item1")
+    ap.add_argument("--repeat", type=int, default=3, help="runs; the best is reported")
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    args = ap.parse_args(argv)
+    folder = Path(args.folder) if args.folder else _default_folder()
+    if folder is None:
+        ap.error("give a folder (the default ../shared/data/realrti/item1 is absent)")
+    from rtiacq.core.errors import RtiacqError
+    from rtiacq.core.inputs import find_input
+
+    try:
+        found = find_input(folder)
+    except RtiacqError as exc:
+        print(f"rtiacq.bench decode: {exc}")
+        return 2
+    paths = found.frame_paths
+    w, h = image_size(paths[0])
+    mp = len(paths) * w * h / 1e6
+    sec = decode_seconds(paths, repeat=args.repeat)
+    row = {"folder": str(folder), "frames": len(paths), "size": f"{w}x{h}",
+           "megapixels": round(mp, 3), "seconds": round(sec, 4),
+           "s_per_mp": round(sec / mp, 5), "ratio": 1.0, "peak_rss_mb": round(peak_rss_mb(), 1)}
+    if args.json:
+        print(json.dumps(row))
+    else:
+        print_table([row], ["frames", "size", "megapixels", "seconds", "s_per_mp", "ratio",
+                            "peak_rss_mb"])
+    return 0
