@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     mp = len(paths) * w * h / 1e6
     sec = decode_seconds(paths, repeat=args.repeat)
     row = {"folder": str(folder), "frames": len(paths), "size": f"{w}x{h}",
-           "megapixels": round(mp, 3), "seconds": round(sec, 4),
+           "megapixels": round(mp, 6), "seconds": round(sec, 4),
            "s_per_mp": round(sec / mp, 5), "ratio": 1.0, "peak_rss_mb": round(peak_rss_mb(), 1)}
     if args.json:
         print(json.dumps(row))

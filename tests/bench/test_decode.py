@@ -12,6 +12,6 @@ def test_decode_bench_runs(tmp_path, capsys):
     assert decode_seconds(sorted(tmp_path.glob("*.png"))) > 0
     assert main([str(tmp_path), "--repeat", "1", "--json"]) == 0
     row = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert row["frames"] == 3 and row["megapixels"] == 3 * 600 / 1e6
+    assert row["frames"] == 3 and row["size"] == "30x20"
     assert row["s_per_mp"] > 0
     assert main([str(tmp_path / "missing")]) == 2
