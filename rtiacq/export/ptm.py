@@ -205,8 +205,8 @@ def read_ptm(path: str | Path) -> Model:
 
 def model_to_ptm(model: Model, *, lrgb_jpeg: bool = False) -> PtmFile:
     """Quantise a ptm/lptm model into ``.ptm`` bytes (exact min/max per coefficient)."""
-    _checks.require_srgb(model, ".ptm")
     _checks.require_model(model, ".ptm", ("ptm", "lptm"))
+    _checks.require_srgb(model, ".ptm")
     _checks.require_finite(model, ".ptm")
     if model.n_terms != 6:
         raise FormatError(f"a .ptm holds 6 PTM terms, the model has {model.n_terms}; refit "

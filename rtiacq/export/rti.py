@@ -108,8 +108,8 @@ def read_rti(path: str | Path) -> Model:
 def encode_rti(model: Model) -> bytes:
     """Quantise an hsh model (4 or 9 terms) into ``.rti`` bytes, one scale/bias per term over
     R, G and B together (exact min/max, so every value is within half a step)."""
-    _checks.require_srgb(model, ".rti")
     _checks.require_model(model, ".rti", ("hsh",))
+    _checks.require_srgb(model, ".rti")
     _checks.require_hsh_terms(model, ".rti")
     _checks.require_finite(model, ".rti")
     W, H = model.size_px

@@ -130,8 +130,8 @@ def _json_text(doc: dict[str, Any]) -> str:
 def encode_web(model: Model, *, range_quantile: float = 0.995,
                quality: int = 95, fmt: str = "jpg") -> tuple[dict[str, Any], np.ndarray]:
     """The ``info.json`` document and the uint8 plane stack (H, W, 3·J) for ``model``."""
-    _checks.require_srgb(model, "web")
     _checks.require_model(model, "web", ("ptm", "lptm", "hsh", "rbf", "bilinear"))
+    _checks.require_srgb(model, "web")
     _checks.require_hsh_terms(model, "web")
     _checks.require_finite(model, "web")
     if fmt not in PLANE_FORMATS:
