@@ -100,7 +100,11 @@ def _stem_key(name: str) -> str:
     return stem if dot else base
 
 
-def _choose_lp(root: Path, lp: str | os.PathLike | None, notes: list[str]) -> Path | None:
+def _choose_lp(root: Path, lp: str | os.PathLike | None, notes: list[str], *,
+               band: str | None = None) -> Path | None:
+    if lp is None and band is not None and (root / f"{band}.lp").is_file():
+        notes.append(f"lights from {band}.lp (band {band})")
+        return root / f"{band}.lp"
     if lp is not None:
         p = Path(lp)
         if not p.is_file():
@@ -173,7 +177,8 @@ def _verify_checksums(doc: dict, paths: list[Path], cal_path: Path) -> None:
 
 
 def find_input(dir: str | os.PathLike, *, lp: str | os.PathLike | None = None,
-               space: str = "auto", verify_checksums: bool = True) -> InputSet:
+               space: str = "auto", band: str | None = None,
+               verify_checksums: bool = True) -> InputSet:
     """Find the frames and lights of an input folder (INTERFACES.md §1).
 
     Parameters
@@ -185,6 +190,9 @@ def find_input(dir: str | os.PathLike, *, lp: str | os.PathLike | None = None,
     space : {"auto", "srgb", "linear"}
         Encoding of 16-bit PNG/TIFF frames (``--input-space``); 8-bit is always sRGB, RAW
         always linear.
+    band : str, optional
+        In a multi-band session folder, take the lights of ``<band>.lp`` (``--band``) when
+        it exists; otherwise the usual choice.
     verify_checksums : bool
         For a calibration folder, check the frames' sha256 against ``calibration.json``.
 
@@ -213,7 +221,7 @@ def find_input(dir: str | os.PathLike, *, lp: str | os.PathLike | None = None,
     images = list_images(folder)
     if not images:
         raise InputError("no images (.jpg .png .tif or camera RAW) in the folder", path=folder)
-    lp_path = _choose_lp(root, lp, notes)
+    lp_path = _choose_lp(root, lp, notes, band=band)
     if lp_path is None and folder != root:
         lp_path = _choose_lp(folder, None, notes)
 

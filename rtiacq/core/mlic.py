@@ -196,7 +196,7 @@ class MLIC:
 
     @classmethod
     def from_folder(cls, dir: str | os.PathLike, *, lp: str | os.PathLike | None = None,
-                    space: str = "auto", band: str = "white",
+                    space: str = "auto", band: str | None = None,
                     memory_budget_mb: float = DEFAULT_MEMORY_BUDGET_MB,
                     cache_dir: str | os.PathLike | None = None) -> MLIC:
         """Find the frames and lights of a folder (INTERFACES.md §1) and decode every frame
@@ -207,7 +207,7 @@ class MLIC:
         """
         from rtiacq.core.inputs import find_input
 
-        found = find_input(dir, lp=lp, space=space)
+        found = find_input(dir, lp=lp, space=space, band=band)
         paths = found.frame_paths
         w, h = found.size_px
         first = read_image(paths[0], space=space)
@@ -231,7 +231,8 @@ class MLIC:
             store.close()
             raise
         dirs = found.directions
-        frames = [Frame(p.name, str(p), None if dirs is None else dirs[i], band, _exposure_s(p))
+        frames = [Frame(p.name, str(p), None if dirs is None else dirs[i], band or "white",
+                        _exposure_s(p))
                   for i, p in enumerate(paths)]
         lf = None
         if found.lightfield_path is not None:

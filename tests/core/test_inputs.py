@@ -176,3 +176,16 @@ def test_simplertidome_sphere_crop_ignored(shared_data):
     s = find_input(shared_data / "simplertidome/marble_one_sphere")
     assert len(s.frame_paths) == 40 and s.lp_path is None
     assert [p.name for p in s.ignored] == ["sphere_0.png"] and s.size_px == (2592, 1728)
+
+
+def test_band_lp_in_session_folder(tmp_path):
+    (tmp_path / "frames").mkdir()
+    for b in ("white", "uv"):
+        for i in range(2):
+            _img(tmp_path / "frames" / f"{b}_{i:03d}.png")
+        write_lp(tmp_path / f"{b}.lp", [f"frames/{b}_{i:03d}.png" for i in range(2)], _dirs(2))
+    with pytest.raises(InputError, match="several light files"):
+        find_input(tmp_path)
+    s = find_input(tmp_path, band="uv")
+    assert s.names == ["uv_000.png", "uv_001.png"] and s.matched_by == "name"
+    assert [p.name for p in s.ignored] == ["white_000.png", "white_001.png"]
