@@ -132,9 +132,14 @@ def _decode_raster(p: Path, data: bytes) -> np.ndarray:
     elif ext == ".png":
         _check_png_complete(p, data)
     buf = np.frombuffer(data, dtype=np.uint8)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    level = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)  # we raise instead
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    finally:
+        cv2.utils.logging.setLogLevel(level)
     if img is None:
         raise InputError("cannot decode image (corrupt, truncated or unsupported)", path=p)
     if img.dtype not in (np.uint8, np.uint16):

@@ -98,6 +98,12 @@ def test_bad_inputs_name_the_file(tmp_path):
     }
     write_image(tmp_path / "full.png", px)
     cases["trunc.png"] = (tmp_path / "full.png").read_bytes()[:-200]
+    import tifffile
+
+    tifffile.imwrite(tmp_path / "full.tif", _rand16(64, 64), photometric="rgb")
+    cases["trunc.tif"] = (tmp_path / "full.tif").read_bytes()[:20000]
+    write_image(tmp_path / "full2.tif", _rand16(64, 64))
+    cases["trunc2.tif"] = (tmp_path / "full2.tif").read_bytes()[:-100]
     for name, blob in cases.items():
         p = tmp_path / name
         p.write_bytes(blob)
