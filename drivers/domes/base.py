@@ -58,7 +58,7 @@ class DomeDriver:
     TIMEOUT_S = 0.5
 
     def __init__(self, url: str, *, timeout_s: float | None = None, reconnect_s: float = 5.0,
-                 retries: int = 2, record: bool = False) -> None:
+                 retries: int = 3, record: bool = False) -> None:
         self.url = url
         self.timeout_s = self.TIMEOUT_S if timeout_s is None else float(timeout_s)
         self.reconnect_s = float(reconnect_s)
@@ -93,7 +93,7 @@ class DomeDriver:
             safety.register(self)
             try:
                 self.identity = self._handshake()
-                self._all_off()
+                self._guarded(self._all_off)
                 self.lit = None
             except Exception:
                 self.safe_off()
@@ -166,22 +166,28 @@ class DomeDriver:
         """Run one operation: retry recoverable faults, reconnect a lost port, and
         switch everything off before any error leaves the driver."""
         attempt = 0
+        pending = None  # "recover" or "reconnect" before the next try
         while True:
             try:
                 with self.transport.lock:
+                    if pending == "reconnect":
+                        self._reconnect()
+                    elif pending == "recover":
+                        self._recover()
+                    pending = None
                     return fn(*args, **kw)
             except DeviceLost:
                 attempt += 1
                 if attempt > self.retries:
                     self.safe_off()
                     raise
-                self._reconnect()
+                pending = "reconnect"
             except (DeviceTimeout, ProtocolError):
                 attempt += 1
                 if attempt > self.retries:
                     self.safe_off()
                     raise
-                self._recover()
+                pending = "recover"
             except Exception:
                 self.safe_off()
                 raise
@@ -215,6 +221,10 @@ class DomeDriver:
     def _shutter(self, ms: float) -> None:
         raise NotImplementedError  # pragma: no cover
 
+    RECOVER_QUIET_S = 1.0
+
     def _recover(self) -> None:
-        """Get back in step after a timeout or a garbled reply (default: flush input)."""
+        """Get back in step after a timeout or a garbled reply: wait until the line has
+        been quiet for ``RECOVER_QUIET_S`` (late replies drain), then flush."""
+        self.transport.listen(min_s=0.0, quiet_s=self.RECOVER_QUIET_S, max_s=4.0)
         self.transport.flush_input()

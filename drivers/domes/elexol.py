@@ -79,7 +79,7 @@ class ElexolDriver(DomeDriver):
         t.sleep(self.OPEN_WAIT_S)
         t.flush_input()
         reply = b""
-        for _ in range(3):
+        for _ in range(8):  # bytes lost after a reset: try again
             t.write(b"?")
             try:
                 reply = t.read_until(b"\r\n", self.TIMEOUT_S, what="identify reply")

@@ -10,7 +10,7 @@ from __future__ import annotations
 import re
 
 from drivers.domes.base import DomeDriver, DomeIdentity
-from drivers.errors import ProtocolError
+from drivers.errors import DeviceTimeout, ProtocolError
 
 BANNER_KEY = b"Reflectance Transformation Imager Serial Interface v1.0"
 NOTHING = b"Did nothing; that key is not assigned to a command."
@@ -46,18 +46,25 @@ class GwuDriver(DomeDriver):
     def _handshake(self) -> DomeIdentity:
         t = self.transport
         text = t.listen(min_s=self.LISTEN_MIN_S, quiet_s=0.5, max_s=self.LISTEN_MAX_S)
-        self.counter = 0 if BANNER_KEY in text else None
-        if BANNER_KEY in text:
-            evidence = "boot banner: " + BANNER_KEY.decode()
-            confidence = "certain"
-        else:
+        self.counter = None
+        reply = b""
+        for _ in range(8):  # '?' is no key: "Did nothing"; repeat while bytes get lost
             t.flush_input()
-            reply = self._key(b"?")
-            if NOTHING not in reply:
-                raise self._error(ProtocolError, f"'?' answered {reply!r}, not the GWU "
-                                  "'Did nothing' text")
-            evidence, confidence = "echo of '?' + 'Did nothing; that key is not assigned'", \
-                "likely"
+            try:
+                reply = self._key(b"?")
+            except (DeviceTimeout, ProtocolError):
+                continue
+            if NOTHING in reply:
+                break
+        else:
+            if BANNER_KEY not in text:
+                raise self._error(DeviceTimeout, f"no GWU banner and no 'Did nothing' answer "
+                                  f"to '?' (last reply {reply!r})")
+        if BANNER_KEY in text:
+            evidence, confidence = "boot banner: " + BANNER_KEY.decode(), "certain"
+        else:
+            evidence = "echo of '?' + 'Did nothing; that key is not assigned to a command.'"
+            confidence = "likely"
         return DomeIdentity(model="gwu", firmware="1.0", led_count=192, bands=self.BANDS,
                             evidence=evidence, confidence=confidence)
 
@@ -68,16 +75,19 @@ class GwuDriver(DomeDriver):
         self.counter = 0
 
     def _step(self, key: bytes) -> int:
+        """One ``0`` step. The echo says the device took our key, so a garbled reply text
+        still means the counter moved by one."""
         reply = self._key(key)
+        expect = self.counter
         m = _LED_RE.search(reply)
-        if not m:
-            self.counter = None
-            raise self._error(ProtocolError, f"{key!r} answered {reply!r}, not 'LED number: N'")
-        n = int(m.group(1))
-        if int(m.group(2)) != n % 8 + 1:
-            self.counter = None
-            raise self._error(ProtocolError, f"garbled step reply {reply!r}")
-        return n
+        if m and int(m.group(1)) == expect and int(m.group(2)) == expect % 8 + 1:
+            return expect
+        want = f"LED number: {expect}; on pin {expect % 8 + 1}\r\n".encode()
+        if len(reply) == len(want):
+            return expect  # text garbled, key echoed correctly and nothing lost: it stepped
+        self.counter = None
+        raise self._error(ProtocolError, f"{key!r} answered {reply!r}, expected "
+                          f"'LED number: {expect}'")
 
     def _led_on(self, index: int, level: int, on_time_s: float | None) -> None:
         if self.counter is None or self.counter > index + 1:
@@ -93,8 +103,11 @@ class GwuDriver(DomeDriver):
             raise self._error(ProtocolError, f"stepped to LED {n}, wanted {index}")
 
     def _recover(self) -> None:
-        try:
-            self.transport.listen(min_s=0.0, quiet_s=0.1, max_s=1.0)
-            self.transport.flush_input()
-        finally:
-            self.counter = None
+        """Let late replies drain; if the last one is a complete step reply, the counter
+        is known again, otherwise the next LED starts over from ``x``."""
+        late = self.transport.listen(min_s=0.0, quiet_s=self.RECOVER_QUIET_S, max_s=4.0)
+        self.transport.flush_input()
+        self.counter = None
+        m = re.search(rb"0\r\nLED number: (\d+); on pin (\d+)\r\n>$", late)
+        if m and int(m.group(2)) == int(m.group(1)) % 8 + 1:
+            self.counter = int(m.group(1)) + 1

@@ -54,24 +54,38 @@ class NabDriver(DomeDriver):
     def _handshake(self) -> DomeIdentity:
         t = self.transport
         text = t.listen(min_s=self.LISTEN_MIN_S, quiet_s=0.5, max_s=self.LISTEN_MAX_S)
+        last = None
+        for _ in range(6):  # <99> changes nothing; repeat while bytes get lost after reset
+            try:
+                t.flush_input()
+                t.write(b"<99>")
+                self._expect_eventually("<INCORRECT FUNCTION CALL: 99>")
+                break
+            except (DeviceTimeout, ProtocolError) as exc:
+                last = exc
+        else:
+            raise self._error(DeviceTimeout, f"no answer to <99> ({last.detail})",
+                              hint="is it a Nab RTI v1.0 dome at 9600 baud?")
         if b"RTI-Dome intialized" in text:
             version = "1.0" if b"Software Version: 1.0" in text else None
             evidence, confidence = "boot banner: RTI-Dome intialized", "certain"
         else:
-            last = None
-            for _ in range(3):
-                try:
-                    self.command("<99>", ["<INCORRECT FUNCTION CALL: 99>"])
-                    break
-                except (DeviceTimeout, ProtocolError) as exc:
-                    last = exc
-            else:
-                raise self._error(DeviceTimeout, f"no banner and no answer to <99> "
-                                  f"({last.detail})")
             version = None
             evidence, confidence = "<99> → <INCORRECT FUNCTION CALL: 99>", "likely"
         return DomeIdentity(model="nab", firmware=version, led_count=65, bands=self.BANDS,
                             evidence=evidence, confidence=confidence)
+
+    def _expect_eventually(self, want: str) -> None:
+        """Read lines until ``want`` (other lines: replies to junk frames) or time out."""
+        clock = self.clock
+        deadline = clock.now() + self.TIMEOUT_S + self._line_time(64)
+        while True:
+            left = deadline - clock.now()
+            if left <= 0:
+                raise self._error(DeviceTimeout, f"no line {want!r}")
+            raw = self.transport.read_until(b"\r\n", left, what=f"line {want!r}")
+            if raw[:-2].decode("latin-1") == want:
+                return
 
     def _led_on(self, index: int, level: int, on_time_s: float | None) -> None:
         if index == 64:

@@ -118,6 +118,20 @@ class RtiacqDriver(DomeDriver):
         except DeviceTimeout:
             raise self._error(DeviceTimeout, "device lost: no reply after a resync") from None
 
+    def _retrying(self, text: str) -> str:
+        """``request`` with rule 5's resync between tries (used while connecting)."""
+        last = None
+        for _ in range(self.retries + 1):
+            try:
+                return self.request(text)
+            except (DeviceTimeout, ProtocolError) as exc:
+                last = exc
+                try:
+                    self._resync()
+                except (DeviceTimeout, ProtocolError):
+                    pass
+        raise last
+
     def _handshake(self) -> DomeIdentity:
         t = self.transport
         clock = self.clock
@@ -129,23 +143,21 @@ class RtiacqDriver(DomeDriver):
             if b"# RTIACQ-REF" in banner and banner.endswith(b"\n"):
                 break
         self._band = None
-        last_exc = None
-        for _ in range(3):
-            try:
-                self._resync()
-                body = self.request("ID?")
-                break
-            except (DeviceTimeout, ProtocolError) as exc:
-                last_exc = exc
-        else:
-            raise self._error(DeviceTimeout, f"no answer to ID? ({last_exc.detail})")
+        try:
+            self._resync()
+        except (DeviceTimeout, ProtocolError):
+            pass  # _retrying resyncs again
+        try:
+            body = self._retrying("ID?")
+        except (DeviceTimeout, ProtocolError) as exc:
+            raise self._error(DeviceTimeout, f"no answer to ID? ({exc.detail})") from None
         fields = dict(kv.split("=", 1) for kv in body.split()[1:] if "=" in kv)
         if fields.get("proto") != "1" or "leds" not in fields:
             raise self._error(ProtocolError, f"unsupported identity {body!r} (need proto=1)")
         self.leds_per_band = int(fields["leds"])
         bands = tuple(fields.get("bands", "WHITE").split(","))
-        self.settle_ms = int(self.request("SETTLE?").split("=")[1])
-        self.wdt_s = float(self.request("WDT?").split("=")[1])
+        self.settle_ms = int(self._retrying("SETTLE?").split("=")[1])
+        self.wdt_s = float(self._retrying("WDT?").split("=")[1])
         return DomeIdentity(model="rtiacq", firmware=fields.get("fw"),
                             led_count=self.leds_per_band * len(bands), bands=bands,
                             evidence=f"ID? → {body}", confidence="certain")

@@ -10,10 +10,11 @@ reset. What it cannot express raises :class:`~drivers.errors.Unsupported`.
 from __future__ import annotations
 
 import math
+import re
 import warnings
 
 from drivers.domes.base import DomeDriver, DomeIdentity
-from drivers.errors import ProtocolError, Unsupported
+from drivers.errors import DeviceTimeout, ProtocolError, Unsupported
 from rtiacq.core.errors import RtiacqWarning
 
 IDLE_S = 1.0
@@ -65,13 +66,23 @@ class RtipyDriver(DomeDriver):
         return self.clock.now()
 
     def _handshake(self) -> DomeIdentity:
-        self.transport.sleep(self.BOOT_WAIT_S)  # the Uno resets on open
-        self.transport.flush_input()
+        t = self.transport
+        t.sleep(self.BOOT_WAIT_S)  # the Uno resets on open
         self._lit_until = 0.0
         self._captured = False
+        got = b""
+        for _ in range(3):  # '?' is no command (§1.6a); a burst survives lost bytes
+            t.flush_input()
+            t.write(b"?" * 8)
+            got = t.listen(min_s=IDLE_S + 0.3, quiet_s=0.2, max_s=IDLE_S + 1.5)
+            if re.search(rb"I received: \?+ the instructionByte was: \?+$", got):
+                break
+        else:
+            raise self._error(DeviceTimeout, f"no 'I received:' answer to '?' (got {got!r})",
+                              hint="is it an RTIPy dome at 9600 baud?")
         return DomeIdentity(model="rtipy", firmware=None, led_count=N_LEDS, bands=("WHITE",),
-                            evidence="none: the RTIPy firmware has no identify; assumed",
-                            confidence="assumed")
+                            evidence="'?' → 'I received: ? the instructionByte was: ?' "
+                                     "(the firmware has no identify)", confidence="likely")
 
     def _led_on(self, index: int, level: int, on_time_s: float | None) -> None:
         if on_time_s is None:

@@ -73,6 +73,9 @@ class Engine:
         self.resets = 0
         self._rng = random.Random(knobs.seed)
         self._gen = None
+        # tests may restrict drop/garble to one direction ("to_device", "to_host")
+        self.fault_directions = frozenset({"to_device", "to_host"})
+        self._oneshot_vanish: tuple[int, float] | None = None
 
     # ------------------------------------------------------------------ power
     def reset(self, t: float) -> None:
@@ -131,6 +134,20 @@ class Engine:
         self._set_lit(frozenset())
         self.events.append((self.now, "vanish", None))
 
+    def set_knobs(self, **changes) -> None:
+        """Change knobs while running (a fault that starts mid-run, for tests)."""
+        from dataclasses import replace
+        self.knobs = replace(self.knobs, **changes)
+
+    def unplug_after(self, n_commands: int, *, back_after_ms: float = 0.0) -> None:
+        """Vanish once, after ``n_commands`` more parsed commands (a test's unplug)."""
+        self._oneshot_vanish = (self._commands + n_commands, back_after_ms)
+
+    @property
+    def commands(self) -> int:
+        """Commands parsed since the last reset."""
+        return self._commands
+
     @property
     def vanished(self) -> bool:
         return self.vanished_at is not None
@@ -153,9 +170,13 @@ class Engine:
         for b in data:
             t += self.byte_s
             self._count_out += 1
-            if self.knobs.drop_every and self._count_out % self.knobs.drop_every == 0:
+            faulty = "to_host" in self.fault_directions
+            if faulty and self.knobs.drop_every and self._count_out % self.knobs.drop_every == 0:
+                self.events.append((t, "drop", "to_host"))
                 continue
-            if self.knobs.garble_every and self._count_out % self.knobs.garble_every == 0:
+            if faulty and self.knobs.garble_every and \
+                    self._count_out % self.knobs.garble_every == 0:
+                self.events.append((t, "garble", "to_host"))
                 b = self._garble(b)
             self.outbound.append((t, self._to_host_rate(b)))
         self._dev_tx_free = t
@@ -167,6 +188,12 @@ class Engine:
         if self.knobs.vanish_after and self._commands >= self.knobs.vanish_after:
             self.vanish()
             raise Vanished("vanish_after reached")
+        if self._oneshot_vanish is not None and self._commands >= self._oneshot_vanish[0]:
+            back_ms = self._oneshot_vanish[1]
+            self._oneshot_vanish = None
+            self.set_knobs(back_after_ms=back_ms)
+            self.vanish()
+            raise Vanished("unplugged")
 
     def set_lit(self, indices: Iterable[int]) -> None:
         """Firmware switched LEDs (0-based rtiacq indices); dead LEDs stay dark."""
@@ -244,9 +271,12 @@ class Engine:
         if self._boot_loss_left > 0:
             self._boot_loss_left -= 1
             return
-        if self.knobs.drop_every and self._count_in % self.knobs.drop_every == 0:
+        faulty = "to_device" in self.fault_directions
+        if faulty and self.knobs.drop_every and self._count_in % self.knobs.drop_every == 0:
+            self.events.append((self.now, "drop", "to_device"))
             return
-        if self.knobs.garble_every and self._count_in % self.knobs.garble_every == 0:
+        if faulty and self.knobs.garble_every and self._count_in % self.knobs.garble_every == 0:
+            self.events.append((self.now, "garble", "to_device"))
             b = self._garble(b)
         b = self._to_device_rate(b)
         if self._waiting == "read":

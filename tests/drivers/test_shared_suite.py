@@ -20,7 +20,7 @@ EXPECTED = {  # model → (LED count, bands, identity confidence)
     "elexol": (76, ("WHITE",), "certain"),
     "gwu": (192, ("UV365", "WHITE", "IR945"), "certain"),
     "nab": (65, ("WHITE", "UV365"), "certain"),
-    "rtipy": (72, ("WHITE",), "assumed"),
+    "rtipy": (72, ("WHITE",), "likely"),
     "minirti": (64, ("WHITE",), "assumed"),
 }
 

@@ -10,6 +10,8 @@ def test_boot_banner_identifies(open_driver):
     assert b"Reflectance Transformation Imager Serial Interface v1.0\r\n" in first[1]
     assert first[1].endswith(b"For help, press 'h'\r\n>")
     assert drv.transport.transcript[1:] == [
+        ("out", b"?"), ("in", b"?\r\nDid nothing; that key is not assigned to a command.\r\n"
+                              b"\r\nEnter 'h' for help.\r\n>"),
         ("out", b"x"), ("in", b"x\r\nAll LEDs shut off, active LED number reset to zero.\r\n>")]
 
 
@@ -33,4 +35,4 @@ def test_never_sends_a_line_ending(open_driver):
     drv.all_off()
     sent = b"".join(d for k, d in drv.transport.transcript if k == "out")
     assert b"\n" not in sent and b"\r" not in sent
-    assert set(sent) <= set(b"0x")
+    assert set(sent) <= set(b"0x?")  # never a key that opens a dialogue

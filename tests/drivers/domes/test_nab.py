@@ -9,7 +9,8 @@ def test_banner_then_all_off(open_driver):
     boot = tr[0][1]
     assert boot.startswith(b"<UV Turned off.>\r\n<All lights turned on.>\r\n")
     assert boot.count(b"\r\n") == 15  # two state lines + the 13-line banner
-    assert tr[1:] == [("out", b"<0>"),
+    assert tr[1:] == [("out", b"<99>"), ("in", b"<INCORRECT FUNCTION CALL: 99>\r\n"),
+                      ("out", b"<0>"),
                       ("in", b"<UV Turned off.>\r\n<All lights turned off.>\r\n")]
 
 
