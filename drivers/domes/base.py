@@ -38,6 +38,8 @@ class DomeDriver:
     ----------
     url : str
         Port name or pyserial URL (``rtisim://<model>`` once ``simulators`` is imported).
+    dome : DomeGeometry or path, optional
+        LED geometry; the model's nominal built-in ``dome.json`` when None.
     timeout_s : float, optional
         Reply timeout; the protocol's own default when None.
     reconnect_s : float
@@ -57,9 +59,10 @@ class DomeDriver:
     SETTLE_S = 0.0
     TIMEOUT_S = 0.5
 
-    def __init__(self, url: str, *, timeout_s: float | None = None, reconnect_s: float = 5.0,
-                 retries: int = 3, record: bool = False) -> None:
+    def __init__(self, url: str, *, dome=None, timeout_s: float | None = None,
+                 reconnect_s: float = 5.0, retries: int = 3, record: bool = False) -> None:
         self.url = url
+        self._dome = dome
         self.timeout_s = self.TIMEOUT_S if timeout_s is None else float(timeout_s)
         self.reconnect_s = float(reconnect_s)
         self.retries = int(retries)
@@ -80,6 +83,17 @@ class DomeDriver:
     @property
     def bands(self) -> tuple[str, ...]:
         return self.identity.bands if self.identity else self.BANDS
+
+    @property
+    def dome(self):
+        """LED geometry: the ``dome`` given (a ``DomeGeometry`` or any file
+        ``rtiacq.core.dome.read_dome`` reads), else the model's built-in nominal one."""
+        from rtiacq.core.dome import DomeGeometry, builtin_dome, read_dome
+        if self._dome is None:
+            self._dome = builtin_dome(self.MODEL)
+        elif not isinstance(self._dome, DomeGeometry):
+            self._dome = read_dome(self._dome, model=self.MODEL)
+        return self._dome
 
     @property
     def settle_s(self) -> float:

@@ -114,3 +114,18 @@ def test_keep_alive_and_reconnect_reidentify(open_driver, model):
     assert port_of(drv).lit == frozenset()
     drv.led_on(6, on_time_s=1.0)
     assert port_of(drv).lit == {6}
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_builtin_geometry_matches_the_driver(open_driver, model):
+    drv = open_driver(model, connect=False)
+    dome = drv.dome
+    assert dome.nominal is True and dome.model == model
+    assert [led.index for led in dome.leds] == list(range(drv.led_count))
+    assert tuple(dome.bands()) == EXPECTED[model][1]
+
+
+def test_geometry_from_the_rtiacquire_lp(open_driver, shared_data):
+    lp = shared_data / "domes" / "rtiacquire" / "rtiacquire.lp"
+    drv = open_driver("elexol", connect=False, driver_kw={"dome": lp})
+    assert len(drv.dome.leds) == drv.led_count == 76
