@@ -31,12 +31,12 @@ def make(model: str, *, size: tuple[int, int] = (40, 30), terms: int | None = No
     W, H = size
     L = lights()
     if model == "ptm":
-        c = _field(rng, H, W, 18, -0.4, 0.9).reshape(H, W, 6, 3)
+        c = _field(rng, H, W, 18, -0.4, 0.9, noise).reshape(H, W, 6, 3)
         return Model("ptm", {"terms": 6}, c, L, fit_space, size)
     if model == "lptm":
-        c = _field(rng, H, W, 6, -0.3, 1.1)[..., None]
+        c = _field(rng, H, W, 6, -0.3, 1.1, noise)[..., None]
         return Model("lptm", {"terms": 6}, c, L, fit_space, size,
-                     chroma=_field(rng, H, W, 3, 0.05, 0.95))
+                     chroma=_field(rng, H, W, 3, 0.05, 0.95, noise))
     if model == "hsh":
         t = terms or 9
         c = _field(rng, H, W, 3 * t, -0.5, 1.2, noise).reshape(H, W, t, 3)
@@ -50,6 +50,6 @@ def make(model: str, *, size: tuple[int, int] = (40, 30), terms: int | None = No
         basis = rng.standard_normal((planes, D, 3)).astype(np.float32)
         basis /= np.linalg.norm(basis.reshape(planes, -1), axis=1)[:, None, None]
         mean = rng.uniform(0.1, 0.8, (D, 3)).astype(np.float32)
-        c = _field(rng, H, W, planes, -2.0, 2.0)[..., None]
+        c = _field(rng, H, W, planes, -2.0, 2.0, noise)[..., None]
         return Model(model, params, c, L, fit_space, size, basis=basis, mean=mean)
     raise ValueError(model)
