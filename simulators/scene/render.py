@@ -1,0 +1,270 @@
+"""`build_scene` (geometry once) and `render_frame` (per frame only the shading).
+
+A frame is rendered in linear light, in this order: the relief and base plane (Lambertian
+plus the material's specular lobe, cast and attached shadows, ambient term), the spheres
+composited from their crops (dark diffuse body blurred by the PSF, the LED highlight
+splatted through the pixel-integrated PSF), the frame's drift (exact sub-pixel shift), the
+camera's vignetting, then noise. Values are not clipped: a value above 1 saturates when
+the frame is written.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from simulators.scene import camera, heightfield, layout, shadows, spheres
+from simulators.scene.config import SceneConfig, validate
+from simulators.scene.lights import Leds, light_at, make_leds
+from simulators.scene.materials import (
+    LIBRARY,
+    MULTI,
+    Material,
+    SpecularSetup,
+    region_map,
+    specular_setup,
+    specular_term,
+)
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """A scene ready to render; all arrays are in frame 1's pixel grid (H, W)."""
+
+    config: SceneConfig
+    leds: Leds
+    relief: heightfield.Relief
+    height_mm: np.ndarray          # (H, W) float32 relief height (no spheres)
+    plane_normals: np.ndarray      # (H, W, 3) float32 relief normals (no spheres)
+    plane_points_mm: np.ndarray    # (H, W, 3) float32 relief surface points
+    plane_albedo: np.ndarray       # (H, W, 3) float32 diffuse albedo (no spheres)
+    specular: SpecularSetup | None  # GGX constants; None when nothing is specular
+    materials: tuple[Material, ...]
+    material_index: np.ndarray     # (H, W) uint8, spheres and white references included
+    spheres: tuple[spheres.SphereGeom, ...]
+    sphere_mask: np.ndarray        # (H, W) bool: pixel centre on a sphere
+    normals: np.ndarray            # (H, W, 3) float32 truth normals, spheres included
+    depth_mm: np.ndarray           # (H, W) float32 truth height, spheres included
+    albedo: np.ndarray             # (H, W, 3) float32 truth diffuse albedo
+    white_rects: tuple[tuple[int, int, int, int], ...]
+    vignetting: np.ndarray | None  # (H, W) float32 or None
+    vignetting_focal_px: float | None
+    drift_px: np.ndarray           # (N, 2) float64
+
+    @property
+    def size_px(self) -> tuple[int, int]:
+        return self.config.width_px, self.config.height_px
+
+    @property
+    def n_frames(self) -> int:
+        return self.leds.n
+
+
+def build_scene(config: SceneConfig) -> Scene:
+    """Geometry, materials and lights of a configuration (no frame rendered).
+
+    Raises
+    ------
+    InputError
+        A bad option (see :func:`simulators.scene.config.validate`).
+    """
+    validate(config)
+    if config.focal_mm is not None:
+        from rtiacq.core.errors import InputError
+        raise InputError("--perspective is not supported by this renderer yet; "
+                         "use the default orthographic camera")
+    cfg = config
+    size = (cfg.width_px, cfg.height_px)
+    w, h = size
+    leds = make_leds(cfg)
+    relief = heightfield.make_relief(cfg.seed, cfg.relief_mm)
+    uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    hmm, gx, gy = heightfield.height_and_gradient(relief, uu, vv, size_px=size,
+                                                  mm_per_px=cfg.mm_per_px)
+    n_plane = heightfield.normals_from_gradient(gx, gy).astype(np.float32)
+    xs, ys = spheres.pixel_to_mm(uu, vv, size, cfg.mm_per_px)
+    pts = np.stack([xs, ys, hmm], axis=-1).astype(np.float32)
+    del gx, gy, xs, ys
+
+    # materials: scene material(s), then white, then the sphere material
+    if cfg.material == "multi":
+        mats = [LIBRARY[m] for m in MULTI]
+        idx = region_map(size, len(mats), cfg.seed).astype(np.uint8)
+    else:
+        mats = [LIBRARY[cfg.material]]
+        idx = np.zeros((h, w), np.uint8)
+    rects = layout.white_rects_px(size, cfg.white)
+    if rects:
+        mats.append(LIBRARY["white"])
+        idx[layout.rect_mask(size, rects)] = len(mats) - 1
+    albedo_tab = np.array([m.diffuse_rgb for m in mats], np.float32)
+    f0_tab = np.array([m.f0_rgb for m in mats], np.float32)
+    rough_tab = np.array([m.roughness for m in mats], np.float32)
+    plane_albedo = albedo_tab[idx]
+    spec_on = np.array([m.specular > 0 or m.metalness > 0 for m in mats], np.float32)
+    if spec_on.any():
+        single = len(mats) == 1 or not np.any(spec_on[1:])
+        spec = specular_setup(n_plane[..., 2], rough_tab[0] if single else rough_tab[idx],
+                              f0_tab[0] if single else f0_tab[idx], spec_on[idx])
+    else:
+        spec = None
+
+    # spheres
+    margin = int(np.ceil(4 * cfg.psf_px)) + 2
+    sph = tuple(spheres.make_sphere(c, cfg.sphere_diameter_px / 2, cfg.sphere_kind,
+                                    size_px=size, mm_per_px=cfg.mm_per_px,
+                                    supersample=cfg.supersample, margin_px=margin)
+                for c in layout.sphere_centres_px(size, cfg.sphere_diameter_px, cfg.spheres))
+    normals = n_plane.copy()
+    depth = hmm.astype(np.float32)
+    albedo = plane_albedo.copy()
+    smask = np.zeros((h, w), bool)
+    if sph:
+        mats.append(sph[0].material)
+        sidx = len(mats) - 1
+        for s in sph:
+            u0, v0, u1, v1 = s.box
+            du = (uu[v0:v1, u0:u1] - s.center_px[0]) / s.radius_px
+            dv = (vv[v0:v1, u0:u1] - s.center_px[1]) / s.radius_px
+            inside = du * du + dv * dv < 1.0
+            nz = np.sqrt(np.maximum(1 - du * du - dv * dv, 0))
+            ns = np.stack([du, -dv, nz], axis=-1)
+            r_mm = s.radius_px * cfg.mm_per_px
+            normals[v0:v1, u0:u1][inside] = ns[inside]
+            depth[v0:v1, u0:u1][inside] = (r_mm * (1 + nz))[inside]
+            albedo[v0:v1, u0:u1][inside] = s.material.diffuse_rgb
+            idx[v0:v1, u0:u1][inside] = sidx
+            smask[v0:v1, u0:u1] |= inside
+
+    if cfg.vignetting:
+        focal_px = cfg.vignetting_focal_mm / cfg.sensor_mm * w
+        vig = camera.vignetting_map(size, focal_mm=cfg.vignetting_focal_mm,
+                                    sensor_mm=cfg.sensor_mm)
+    else:
+        focal_px, vig = None, None
+    drift = camera.drift_offsets(leds.n, cfg.drift_px, cfg.seed)
+    return Scene(config=cfg, leds=leds, relief=relief, height_mm=hmm.astype(np.float32),
+                 plane_normals=n_plane, plane_points_mm=pts, plane_albedo=plane_albedo,
+                 specular=spec, materials=tuple(mats),
+                 material_index=idx, spheres=sph, sphere_mask=smask, normals=normals,
+                 depth_mm=depth, albedo=albedo, white_rects=tuple(rects), vignetting=vig,
+                 vignetting_focal_px=focal_px, drift_px=drift)
+
+
+def _shade_plane(scene: Scene, i: int, shadows_on: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Relief and base plane in frame 1's grid: radiance (H, W, 3) and the lit mask."""
+    cfg = scene.config
+    leds = scene.leds
+    n = scene.plane_normals
+    if leds.near:
+        ldir, k = light_at(leds, i, scene.plane_points_mm)
+        ndl = np.einsum("...k,...k->...", n, ldir)
+    else:
+        ldir = leds.directions[i].astype(np.float32)
+        ndl = n @ ldir
+        k = np.float32(leds.gains[i])
+    lit = ndl > 0
+    if shadows_on and cfg.shadows:
+        if leds.near:
+            cast = shadows.cast_shadow_near(scene.height_mm, leds.positions_mm[i],
+                                            mm_per_px=cfg.mm_per_px)
+        else:
+            cast = shadows.cast_shadow_directional(scene.height_mm, leds.directions[i],
+                                                   mm_per_px=cfg.mm_per_px)
+        lit &= ~cast
+    ndl_lit = np.where(lit, ndl, np.float32(0))
+    shade = scene.plane_albedo * ndl_lit[..., None]
+    if scene.specular is not None:
+        if leds.near:
+            hv = ldir + np.array([0, 0, 1], np.float32)
+            hv /= np.linalg.norm(hv, axis=-1, keepdims=True)
+            ndh = np.einsum("...k,...k->...", n, hv)
+            vdh = hv[..., 2]
+        else:
+            hv = ldir + np.array([0, 0, 1], np.float32)
+            hv /= np.linalg.norm(hv)
+            ndh = n @ hv
+            vdh = float(hv[2])
+        shade += specular_term(scene.specular, ndl_lit, ndh, vdh)
+    rgb = leds.rgb[i].astype(np.float32)
+    if leds.near:
+        shade *= k[..., None]
+        shade *= rgb
+        img = shade
+    else:
+        shade *= np.float32(k) * rgb
+        img = shade
+    if cfg.ambient:
+        img += np.float32(cfg.ambient) * scene.plane_albedo
+    return img.astype(np.float32, copy=False), lit
+
+
+def _composite_spheres(scene: Scene, i: int, img: np.ndarray, lit: np.ndarray) -> None:
+    """Paint the spheres into ``img`` (in place) and their attached shadow into ``lit``."""
+    cfg = scene.config
+    w, h = scene.size_px
+    for s in scene.spheres:
+        u0, v0, u1, v1 = s.box
+        body, _ = spheres.shade_body(s, scene.leds, i, cfg.ambient)
+        cov = s.coverage
+        if cfg.psf_px > 0:
+            body = cv2.GaussianBlur(body, (0, 0), cfg.psf_px, borderType=cv2.BORDER_CONSTANT)
+            cov = cv2.GaussianBlur(cov, (0, 0), cfg.psf_px, borderType=cv2.BORDER_CONSTANT)
+        crop = img[v0:v1, u0:u1]
+        crop *= (1 - cov)[..., None]
+        crop += body
+        hl = spheres.render_highlight(s, scene.leds, i, mm_per_px=cfg.mm_per_px,
+                                      supersample=cfg.highlight_supersample, psf_px=cfg.psf_px)
+        if hl is not None:
+            patch, (pu, pv) = hl
+            a0, b0 = max(pu, 0), max(pv, 0)
+            a1, b1 = min(pu + patch.shape[1], w), min(pv + patch.shape[0], h)
+            if a1 > a0 and b1 > b0:
+                img[b0:b1, a0:a1] += patch[b0 - pv:b1 - pv, a0 - pu:a1 - pu].astype(np.float32)
+        # attached shadow on the sphere, at pixel centres
+        sm = scene.sphere_mask[v0:v1, u0:u1]
+        pts = np.concatenate([scene.plane_points_mm[v0:v1, u0:u1, :2],
+                              scene.depth_mm[v0:v1, u0:u1, None]], axis=-1)
+        ldir, _ = light_at(scene.leds, i, pts)
+        ndl = np.einsum("...k,...k->...", scene.normals[v0:v1, u0:u1], ldir.astype(np.float32))
+        lc = lit[v0:v1, u0:u1]
+        lc[sm] = (ndl > 0)[sm]
+
+
+def noise_seed(seed: int, i: int) -> int:
+    """The noise seed of frame i (deterministic per scene seed and frame)."""
+    return int(np.random.SeedSequence([int(seed), 5005, int(i)]).generate_state(1)[0])
+
+
+def render_frame_with_mask(scene: Scene, i: int, *, noise: bool | None = None,
+                           shadows_on: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Frame i and its lit mask (H, W) bool in frame 1's grid (False = cast/attached shadow)."""
+    cfg = scene.config
+    if not 0 <= i < scene.n_frames:
+        raise IndexError(f"frame {i} out of range 0..{scene.n_frames - 1}")
+    img, lit = _shade_plane(scene, i, shadows_on)
+    _composite_spheres(scene, i, img, lit)
+    du, dv = scene.drift_px[i]
+    img = camera.shift_image(img, float(du), float(dv))
+    if scene.vignetting is not None:
+        img *= scene.vignetting[..., None]
+    if cfg.noise if noise is None else noise:
+        img = camera.add_noise(img, full_well_e=cfg.full_well_e, read_noise_e=cfg.read_noise_e,
+                               seed=noise_seed(cfg.seed, i))
+    return img, lit
+
+
+def render_frame(scene: Scene, i: int, *, noise: bool | None = None) -> np.ndarray:
+    """Frame i (lit by LED i): float32 (H, W, 3), linear, not clipped.
+
+    Parameters
+    ----------
+    scene : Scene
+    i : int
+        0-based frame / LED index.
+    noise : bool or None
+        Add camera noise (None: as the scene's configuration says).
+    """
+    return render_frame_with_mask(scene, i, noise=noise)[0]

@@ -1,0 +1,111 @@
+"""Cast shadows of the height field by vectorised horizon sweeps.
+
+Directional light: the height map is resampled on a grid rotated to the light's azimuth
+(rows run toward the light), ``q = h − a · rise`` (``a`` px toward the light, ``rise`` the
+ray's climb per px), and a reverse cumulative maximum along each row gives, for every sample,
+the highest blocker ahead of it. A pixel is in cast shadow when that horizon, interpolated
+back to the pixel, lies above its own ``q``.
+
+Near light (a point at height ``Lz`` over the foot point F): on a polar grid around F the
+ray from a pixel at distance ρ to the LED passes under terrain at ρ' < ρ exactly when
+``(Lz − h(ρ'))/ρ' < (Lz − h(ρ))/ρ``, so a cumulative minimum along ρ decides it.
+
+Outside the frame the base plane is flat (height 0). Spheres do not cast shadows here.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+#: a blocker must rise this far (mm) above the ray to count (absorbs interpolation noise)
+EPS_MM = 1e-4
+
+
+def cast_shadow_directional(height_mm: np.ndarray, direction: np.ndarray, *,
+                            mm_per_px: float) -> np.ndarray:
+    """Cast-shadow mask (H, W) bool for a directional light (x right, y up, z up)."""
+    h, w = height_mm.shape
+    lx, ly, lz = (float(c) for c in direction)
+    rho = np.hypot(lx, ly)
+    if lz <= 0:
+        return np.ones((h, w), bool)
+    if rho < 1e-9 or not np.any(height_mm):
+        return np.zeros((h, w), bool)
+    rise = mm_per_px * lz / rho                       # mm per px toward the light
+    du, dv = lx / rho, -ly / rho                      # toward the light, image axes
+    pu, pv = -dv, du
+    cu, cv = (w - 1) / 2, (h - 1) / 2
+    half = int(np.ceil(np.hypot(w, h) / 2)) + 2
+    size = 2 * half + 1
+    # canvas (col, row) = (a + half, b + half) samples the frame at c + a·d + b·p
+    to_frame = np.array([[du, pu, cu - half * (du + pu)], [dv, pv, cv - half * (dv + pv)]])
+    hf = np.ascontiguousarray(height_mm, dtype=np.float32)
+    hr = cv2.warpAffine(hf, to_frame, (size, size), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                        borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    a = (np.arange(size, dtype=np.float32) - half) * np.float32(rise)
+    hr -= a[None, :]                                  # q = h − a · rise
+    ahead = np.maximum.accumulate(hr[:, ::-1], axis=1)[:, ::-1]
+    horizon = np.empty_like(hr)
+    horizon[:, :-1] = ahead[:, 1:]                    # strictly ahead of each sample
+    horizon[:, -1] = -1e6
+    to_canvas = np.array([[du, dv, half - cu * du - cv * dv], [pu, pv, half - cu * pu - cv * pv]])
+    hz = cv2.warpAffine(horizon, to_canvas, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                        borderMode=cv2.BORDER_REPLICATE)
+    pa = (((np.arange(w) - cu) * du)[None, :] + ((np.arange(h) - cv) * dv)[:, None])
+    own = hf - (pa * rise).astype(np.float32)
+    return hz > own + np.float32(EPS_MM)
+
+
+def cast_shadow_near(height_mm: np.ndarray, position_mm: np.ndarray, *,
+                     mm_per_px: float) -> np.ndarray:
+    """Cast-shadow mask (H, W) bool for a point light at ``position_mm`` (scene mm)."""
+    h, w = height_mm.shape
+    lx, ly, lz = (float(c) for c in position_mm)
+    if lz <= 0:
+        return np.ones((h, w), bool)
+    if not np.any(height_mm):
+        return np.zeros((h, w), bool)
+    cu, cv = (w - 1) / 2, (h - 1) / 2
+    fu, fv = cu + lx / mm_per_px, cv - ly / mm_per_px      # foot point, px
+    corners = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]])
+    rel = corners - [fu, fv]
+    rho_max = float(np.hypot(rel[:, 0], rel[:, 1]).max()) + 2
+    inside = -2 <= fu <= w + 1 and -2 <= fv <= h + 1
+    if inside:
+        rho_min = 0.5
+        t0, t1 = -np.pi, np.pi + 2.0 / rho_max
+    else:
+        nu = np.clip(fu, -0.5, w - 0.5) - fu
+        nv = np.clip(fv, -0.5, h - 0.5) - fv
+        rho_min = max(0.5, float(np.hypot(nu, nv)) - 2)
+        tc = np.arctan2(cv - fv, cu - fu)
+        trel = np.angle(np.exp(1j * (np.arctan2(rel[:, 1], rel[:, 0]) - tc)))
+        t0, t1 = tc + trel.min() - 2.0 / rho_max, tc + trel.max() + 2.0 / rho_max
+    n_r = int(np.ceil(rho_max - rho_min)) + 2
+    n_t = int(np.ceil((t1 - t0) * rho_max)) + 2
+    rr = (rho_min + np.arange(n_r, dtype=np.float64))
+    tt = t0 + (t1 - t0) * np.arange(n_t) / (n_t - 1)
+    gr, gt = np.meshgrid(rr, tt)                            # rows: θ, columns: ρ
+    map_u = (fu + gr * np.cos(gt)).astype(np.float32)
+    map_v = (fv + gr * np.sin(gt)).astype(np.float32)
+    hf = height_mm.astype(np.float32)
+    hp = cv2.remap(hf, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                   borderValue=0)
+    tan = (np.float32(lz) - hp) / (gr * mm_per_px).astype(np.float32)
+    before = np.minimum.accumulate(tan, axis=1)
+    horizon = np.empty_like(tan)
+    horizon[:, 1:] = before[:, :-1]
+    horizon[:, 0] = np.float32(1e30)
+    uu, vv = np.meshgrid(np.arange(w, dtype=np.float64) - fu, np.arange(h, dtype=np.float64) - fv)
+    prho = np.hypot(uu, vv)
+    pth = np.arctan2(vv, uu)
+    if not inside:
+        tc = np.arctan2(cv - fv, cu - fu)
+        pth = tc + np.angle(np.exp(1j * (pth - tc)))
+    col = (prho - rho_min).astype(np.float32)
+    row = ((pth - t0) / (t1 - t0) * (n_t - 1)).astype(np.float32)
+    hz = cv2.remap(horizon, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    own = (lz - hf) / np.maximum(prho * mm_per_px, 1e-9)
+    # compare as heights at the blocker: (own − hz) · ρ' ≈ height the blocker rises above
+    return (own - hz) * (prho * mm_per_px) > EPS_MM

@@ -1,0 +1,206 @@
+"""Reflective spheres: geometry in their crops, the analytic mirror point, the LED highlight.
+
+Orthographic camera (view vector v = (0, 0, 1)). A sphere of radius r stands on the base
+plane, its centre at height r. The highlight of LED i is the mirror reflection of the LED's
+disc (``led_diameter_mm``; a disc facing the dome centre for near lights, a cone of angular
+radius ``atan(a / R)`` for directional ones) computed on ``highlight_supersample²``
+sub-samples per pixel, each sub-sample splatted with the pixel-integrated Gaussian PSF
+(PSF ⊛ pixel box, exact by erf), so the rendered centroid is the spot's centroid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import erf
+
+from simulators.scene.lights import Leds, light_at
+from simulators.scene.materials import LIBRARY, Material
+
+VIEW = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class SphereGeom:
+    """One sphere and its pre-computed crop (everything per-frame shading needs).
+
+    Attributes
+    ----------
+    center_px : (u, v); radius_px; kind ``"black"`` | ``"chrome"``.
+    center_mm : (3,) sphere centre in scene mm (z = radius).
+    box : (u0, v0, u1, v1) crop ``[v0:v1, u0:u1]`` of the frame.
+    coverage : (h, w) float32 fraction of each pixel the sphere covers.
+    normals : (h, w, 3) float32 mean unit normal of the covered sub-samples.
+    points_mm : (h, w, 3) float32 mean surface point of the covered sub-samples.
+    """
+
+    center_px: tuple[float, float]
+    radius_px: float
+    kind: str
+    center_mm: np.ndarray
+    box: tuple[int, int, int, int]
+    coverage: np.ndarray
+    normals: np.ndarray
+    points_mm: np.ndarray
+
+    @property
+    def material(self) -> Material:
+        return LIBRARY[f"{self.kind}_sphere"]
+
+
+def pixel_to_mm(u, v, size_px: tuple[int, int], mm_per_px: float):
+    """Pixel (u, v) → scene (x, y) mm on the base plane (origin at the image centre, y up)."""
+    w, h = size_px
+    return ((np.asarray(u, np.float64) - (w - 1) / 2) * mm_per_px,
+            -(np.asarray(v, np.float64) - (h - 1) / 2) * mm_per_px)
+
+
+def make_sphere(center_px: tuple[float, float], radius_px: float, kind: str, *,
+                size_px: tuple[int, int], mm_per_px: float, supersample: int,
+                margin_px: int) -> SphereGeom:
+    """Pre-compute a sphere's crop at ``supersample²`` sub-samples per pixel."""
+    cu, cv = center_px
+    w, h = size_px
+    u0 = max(0, int(np.floor(cu - radius_px)) - margin_px)
+    u1 = min(w, int(np.ceil(cu + radius_px)) + margin_px + 1)
+    v0 = max(0, int(np.floor(cv - radius_px)) - margin_px)
+    v1 = min(h, int(np.ceil(cv + radius_px)) + margin_px + 1)
+    ss = int(supersample)
+    off = (np.arange(ss) + 0.5) / ss - 0.5
+    uu = (np.arange(u0, u1)[:, None] + off[None, :]).ravel() - cu      # (w·ss,)
+    vv = (np.arange(v0, v1)[:, None] + off[None, :]).ravel() - cv      # (h·ss,)
+    du, dv = np.meshgrid(uu / radius_px, vv / radius_px)                # (h·ss, w·ss)
+    rho2 = du * du + dv * dv
+    inside = rho2 < 1.0
+    nz = np.sqrt(np.maximum(1.0 - rho2, 0.0))
+    n = np.stack([du, -dv, nz], axis=-1) * inside[..., None]
+    hh, ww = v1 - v0, u1 - u0
+    cov = inside.reshape(hh, ss, ww, ss).mean(axis=(1, 3))
+    nsum = n.reshape(hh, ss, ww, ss, 3).sum(axis=(1, 3))
+    norm = np.linalg.norm(nsum, axis=-1, keepdims=True)
+    nmean = np.where(norm > 0, nsum / np.maximum(norm, 1e-300), np.array([0.0, 0.0, 1.0]))
+    xc, yc = pixel_to_mm(cu, cv, size_px, mm_per_px)
+    r_mm = radius_px * mm_per_px
+    c_mm = np.array([float(xc), float(yc), r_mm])
+    pts = c_mm + r_mm * nmean
+    return SphereGeom((float(cu), float(cv)), float(radius_px), kind, c_mm, (u0, v0, u1, v1),
+                      cov.astype(np.float32), nmean.astype(np.float32), pts.astype(np.float32))
+
+
+def mirror_point(sph: SphereGeom, leds: Leds, i: int, *, mm_per_px: float
+                 ) -> tuple[tuple[float, float], np.ndarray, np.ndarray]:
+    """Analytic mirror point of LED i's centre on a sphere (orthographic view).
+
+    The mirror normal is the half vector ``h = normalize(l + v)``; for near lights ``l``
+    depends on the point and is iterated to convergence (|Δh| < 1e-14).
+
+    Returns
+    -------
+    (u, v) : pixel position of the mirror point, ``c + r (h_x, −h_y)``.
+    direction : (3,) unit vector from the mirror point to the LED centre.
+    normal : (3,) the mirror normal h.
+    """
+    r_mm = sph.radius_px * mm_per_px
+    ldir = leds.directions[i].copy()
+    h = (ldir + VIEW) / np.linalg.norm(ldir + VIEW)
+    if leds.near:
+        pos = leds.positions_mm[i]
+        for _ in range(200):
+            p = sph.center_mm + r_mm * h
+            ldir = (pos - p) / np.linalg.norm(pos - p)
+            h_new = (ldir + VIEW) / np.linalg.norm(ldir + VIEW)
+            done = np.abs(h_new - h).max() < 1e-14
+            h = h_new
+            if done:
+                break
+        p = sph.center_mm + r_mm * h
+        ldir = (pos - p) / np.linalg.norm(pos - p)
+    u = sph.center_px[0] + sph.radius_px * h[0]
+    v = sph.center_px[1] - sph.radius_px * h[1]
+    return (float(u), float(v)), ldir, h
+
+
+def pixel_kernel(x: np.ndarray, sigma_px: float) -> np.ndarray:
+    """1-D Gaussian PSF (σ px) integrated over a unit pixel, at offsets x (px)."""
+    if sigma_px <= 0:
+        return ((x > -0.5) & (x <= 0.5)).astype(np.float64)
+    s = sigma_px * np.sqrt(2.0)
+    return 0.5 * (erf((x + 0.5) / s) - erf((x - 0.5) / s))
+
+
+def _schlick(f0: np.ndarray, cos_t: np.ndarray) -> np.ndarray:
+    return f0 + (1.0 - f0) * (1.0 - np.clip(cos_t, 0, 1))[..., None] ** 5
+
+
+def render_highlight(sph: SphereGeom, leds: Leds, i: int, *, mm_per_px: float,
+                     supersample: int, psf_px: float
+                     ) -> tuple[np.ndarray, tuple[int, int]] | None:
+    """The LED disc's mirror reflection, blurred and pixel-integrated.
+
+    Returns
+    -------
+    (patch, (u0, v0)) : float64 (h, w, 3) linear radiance to add to the frame at
+        ``[v0:v0+h, u0:u0+w]`` (may reach outside the frame; the caller clips), or None
+        when the LED is below the horizon.
+    """
+    if leds.directions[i][2] <= 0:
+        return None
+    (um, vm), _, _ = mirror_point(sph, leds, i, mm_per_px=mm_per_px)
+    a = leds.led_diameter_mm / 2
+    if leds.near:
+        dist = float(np.linalg.norm(leds.positions_mm[i] - sph.center_mm))
+    else:
+        dist = leds.radius_mm
+    alpha = np.arctan2(a, max(dist - a, a))
+    r = sph.radius_px
+    spot = int(np.ceil(r * alpha * 1.2)) + 1
+    ss = int(supersample)
+    off = (np.arange(ss) + 0.5) / ss - 0.5
+    iu, iv = int(np.rint(um)), int(np.rint(vm))
+    su = (np.arange(iu - spot, iu + spot + 1)[:, None] + off).ravel()
+    sv = (np.arange(iv - spot, iv + spot + 1)[:, None] + off).ravel()
+    gu, gv = np.meshgrid(su, sv)
+    du = (gu - sph.center_px[0]) / r
+    dv = (gv - sph.center_px[1]) / r
+    rho2 = du * du + dv * dv
+    keep = rho2 < 1.0
+    du, dv, gu, gv = du[keep], dv[keep], gu[keep], gv[keep]
+    nz = np.sqrt(1.0 - du * du - dv * dv)
+    n = np.stack([du, -dv, nz], axis=-1)
+    refl = 2.0 * nz[:, None] * n - VIEW                     # mirror of v about n
+    if leds.near:
+        pos = leds.positions_mm[i]
+        axis = -pos / np.linalg.norm(pos)
+        p = sph.center_mm + (r * mm_per_px) * n
+        denom = refl @ axis
+        t = ((pos - p) @ axis) / np.where(np.abs(denom) > 1e-12, denom, np.nan)
+        q = p + t[:, None] * refl
+        off_disc = q - pos
+        hit = (t > 0) & (np.einsum("ij,ij->i", off_disc, off_disc) <= a * a)
+    else:
+        hit = refl @ leds.directions[i] >= np.cos(alpha)
+    if not hit.any():
+        return None
+    mat = sph.material
+    weight = (_schlick(mat.f0_rgb, nz[hit]) * leds.radiance(i) * leds.rgb[i]) / (ss * ss)
+    hu, hv = gu[hit], gv[hit]
+    margin = int(np.ceil(4 * psf_px)) + 1
+    pu = np.arange(iu - spot - margin, iu + spot + margin + 1)
+    pv = np.arange(iv - spot - margin, iv + spot + margin + 1)
+    ku = pixel_kernel(pu[:, None] - hu[None, :], psf_px)    # (w, S)
+    kv = pixel_kernel(pv[:, None] - hv[None, :], psf_px)    # (h, S)
+    patch = np.einsum("hs,ws,sc->hwc", kv, ku, weight, optimize=True)
+    return patch, (int(pu[0]), int(pv[0]))
+
+
+def shade_body(sph: SphereGeom, leds: Leds, i: int, ambient: float
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Diffuse shading of a sphere crop: premultiplied radiance (h, w, 3) and n·l > 0 mask."""
+    mat = sph.material
+    ldir, k = light_at(leds, i, sph.points_mm)
+    ndl = np.einsum("...k,...k->...", sph.normals, ldir.astype(np.float32))
+    lit = ndl > 0
+    diff = (k * np.maximum(ndl, 0))[..., None] * leds.rgb[i].astype(np.float32)
+    body = (diff + np.float32(ambient)) * mat.diffuse_rgb.astype(np.float32)
+    return body * sph.coverage[..., None], lit

@@ -1,0 +1,111 @@
+"""Sphere highlights sit at the analytic mirror point; truth directions match the LEDs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from simulators.scene import SceneConfig, build_scene, render_frame
+from simulators.scene.truth import frame_names, truth_doc
+
+
+def highlight_centroid(img: np.ndarray, guess_uv, *, half: int = 7) -> tuple[float, float]:
+    """Intensity-weighted centroid of the pixels above a threshold over the dark sphere.
+
+    The threshold is the window's median (the sphere body) plus 2 % of the peak above it.
+    """
+    lum = img.mean(axis=2).astype(np.float64)
+    u0, v0 = int(round(guess_uv[0])) - half, int(round(guess_uv[1])) - half
+    win = lum[v0:v0 + 2 * half + 1, u0:u0 + 2 * half + 1]
+    bg = np.median(win)
+    thr = bg + 0.02 * (win.max() - bg)
+    wgt = np.where(win > thr, win - thr, 0.0)
+    vv, uu = np.mgrid[0:win.shape[0], 0:win.shape[1]]
+    s = wgt.sum()
+    return u0 + float((wgt * uu).sum() / s), v0 + float((wgt * vv).sum() / s)
+
+
+def _check_highlights(cfg: SceneConfig, frames, tol_px: float) -> float:
+    scene = build_scene(cfg)
+    doc = truth_doc(scene, frame_names(scene.n_frames, ".jpg"))
+    worst = 0.0
+    for i in frames:
+        img = render_frame(scene, i)
+        for s in doc["spheres"]:
+            want = s["highlights_px"][i]
+            got = highlight_centroid(img, want)
+            err = float(np.hypot(got[0] - want[0], got[1] - want[1]))
+            worst = max(worst, err)
+            assert err <= tol_px, f"frame {i}: centroid {got} vs mirror point {want}: {err:.3f} px"
+    return worst
+
+
+def test_highlight_centroids_all_49_ring_lights_directional():
+    # Every ring light is at 10° elevation or above. At grazing incidence (elevation → 0°)
+    # the mirror point tends to 45° on the sphere (0.71 r from its centre), still far from
+    # the rim, so the LED's reflected disc stays compact; only lights below the horizon
+    # (z ≤ 0) have no highlight (null in the truth).
+    cfg = SceneConfig(size_px=(320, 320), spheres=4, sphere_diameter_px=100, noise=False,
+                      shadows=False)
+    worst = _check_highlights(cfg, range(49), 0.05)
+    assert worst < 0.05
+
+
+@pytest.mark.parametrize("near, led_mm", [(3.0, 5.0), (1.5, 5.0), (3.0, 10.0)])
+def test_highlight_centroids_near_lights(near, led_mm):
+    # The centroid of the LED disc's reflection departs from the mirror point of its centre
+    # by a term of second order in the disc's angular size: about 0.01 px for 5 mm at
+    # 300 mm, 0.025 px at 1.5 field widths, but ~0.09 px for a dome of 1 field width or a
+    # 10 mm LED at 1.5 — there the centroid no longer meets 0.05 px (highlights_px stays the
+    # analytic mirror point of the LED centre).
+    cfg = SceneConfig(size_px=(512, 512), spheres=2, sphere_diameter_px=150, noise=False,
+                      shadows=False, near_radius=near, led_mm=led_mm)
+    _check_highlights(cfg, range(0, 49, 6), 0.05)
+
+
+def test_highlight_centroids_chrome_and_drift():
+    cfg = SceneConfig(size_px=(320, 320), spheres=2, sphere_diameter_px=100, noise=False,
+                      sphere_kind="chrome", drift_px=6.0, lights=12)
+    _check_highlights(cfg, range(12), 0.05)
+
+
+@pytest.mark.parametrize("near", [None, 2.0])
+def test_sphere_directions_agree_with_led_positions(near):
+    cfg = SceneConfig(size_px=(300, 260), spheres=4, sphere_diameter_px=60, lights="49",
+                      near_radius=near, noise=False)
+    scene = build_scene(cfg)
+    doc = truth_doc(scene, frame_names(scene.n_frames, ".jpg"))
+    w, h = doc["size_px"]
+    mm = doc["mm_per_px"]
+    for s in doc["spheres"]:
+        cu, cv = s["center_px"]
+        r = s["radius_px"]
+        c = np.array([(cu - (w - 1) / 2) * mm, -(cv - (h - 1) / 2) * mm, r * mm])
+        for i, led in enumerate(doc["lights"]["leds"]):
+            du, dv = doc["drift_px"][i]
+            u, v = s["highlights_px"][i]
+            nx, ny = (u - du - cu) / r, -(v - dv - cv) / r
+            n = np.array([nx, ny, np.sqrt(1 - nx * nx - ny * ny)])
+            p = c + r * mm * n
+            d = np.asarray(s["directions"][i])
+            if near is None:
+                want = np.asarray(led["direction"])
+            else:
+                want = np.asarray(led["position_mm"]) - p
+                want /= np.linalg.norm(want)
+            np.testing.assert_allclose(d, want, atol=1e-6)
+            # mirror law at that point: the normal bisects the light and the view
+            hv = (d + [0, 0, 1]) / np.linalg.norm(d + [0, 0, 1])
+            np.testing.assert_allclose(hv, n, atol=1e-6)
+    if near is not None:
+        d0 = np.asarray(doc["spheres"][0]["directions"][0])
+        d1 = np.asarray(doc["spheres"][1]["directions"][0])
+        assert np.degrees(np.arccos(np.clip(d0 @ d1, -1, 1))) > 1.0  # near: they differ
+
+
+def test_sphere_layout_corners_in_order():
+    cfg = SceneConfig(size_px=(400, 300), spheres=4, sphere_diameter_px=60, lights=3)
+    doc = truth_doc(build_scene(cfg), frame_names(3, ".jpg"))
+    centres = [s["center_px"] for s in doc["spheres"]]
+    assert centres == [[45.0, 45.0], [354.0, 254.0], [354.0, 45.0], [45.0, 254.0]]
+    assert all(s["radius_px"] == 30.0 for s in doc["spheres"])
