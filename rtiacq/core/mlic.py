@@ -9,8 +9,6 @@ stacks"). Values leave the MLIC as float32 in [0, 1] in the asked space.
 from __future__ import annotations
 
 import os
-import tempfile
-import weakref
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from rtiacq.core.errors import InputError
+from rtiacq.core.framecache import FrameStore
 from rtiacq.core.imageio import read_image, to_float
 from rtiacq.core.lightfield import LightField, read_lightfield
 
@@ -49,82 +48,6 @@ def _exposure_s(path: Path) -> float | None:
         return None
 
 
-class _Store:
-    """Native-depth pixels (N, H, W, 3): in memory or in an on-disk ``.npy``."""
-
-    def __init__(self, shape: tuple[int, int, int, int], dtype: np.dtype, *,
-                 on_disk: bool, cache_dir: str | os.PathLike | None) -> None:
-        self.shape, self.dtype = shape, np.dtype(dtype)
-        self.path: Path | None = None
-        self.array: np.ndarray | None = None
-        self._buf: np.ndarray | None = None
-        if not on_disk:
-            self.array = np.empty(shape, self.dtype)
-            return
-        folder = Path(cache_dir) if cache_dir else Path(os.environ.get(
-            "RTIACQ_CACHE_DIR", tempfile.gettempdir()))
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, name = tempfile.mkstemp(prefix="rtiacq-stack-", suffix=".npy", dir=folder)
-        os.close(fd)
-        self.path = Path(name)
-        mm = np.lib.format.open_memmap(self.path, mode="w+", dtype=self.dtype, shape=shape)
-        self.offset = int(mm.offset)
-        del mm  # header written, file sized; frames go in with plain writes
-        self._finalizer = weakref.finalize(self, _remove, self.path)
-
-    @property
-    def frame_bytes(self) -> int:
-        return int(np.prod(self.shape[1:])) * self.dtype.itemsize
-
-    def put(self, i: int, pixels: np.ndarray) -> None:
-        if self.array is not None:
-            self.array[i] = pixels
-            return
-        with open(self.path, "r+b") as fh:
-            fh.seek(self.offset + i * self.frame_bytes)
-            fh.write(np.ascontiguousarray(pixels, dtype=self.dtype).tobytes())
-
-    def frame(self, i: int) -> np.ndarray:
-        if self.array is not None:
-            return self.array[i]
-        out = np.empty(self.shape[1:], self.dtype)
-        with open(self.path, "rb") as fh:
-            fh.seek(self.offset + i * self.frame_bytes)
-            fh.readinto(memoryview(out).cast("B"))
-        return out
-
-    def band(self, v0: int, v1: int) -> np.ndarray:
-        """Rows v0…v1−1 of every frame, (N, v1 − v0, W, 3); on disk into a reused buffer."""
-        if self.array is not None:
-            return self.array[:, v0:v1]
-        n, h, w, c = self.shape
-        rows = v1 - v0
-        if self._buf is None or self._buf.shape[1] < rows:
-            self._buf = np.empty((n, rows, w, c), self.dtype)
-        buf = self._buf[:, :rows]
-        row_bytes = w * c * self.dtype.itemsize
-        with open(self.path, "rb", buffering=0) as fh:
-            for i in range(n):
-                fh.seek(self.offset + i * self.frame_bytes + v0 * row_bytes)
-                view = memoryview(self._buf[i]).cast("B")[: rows * row_bytes]
-                got = fh.readinto(view)
-                if got != rows * row_bytes:
-                    raise InputError("frame cache is truncated; rerun", path=self.path)
-        return buf
-
-    def close(self) -> None:
-        self._buf = None
-        if self.path is not None:
-            self._finalizer()
-
-
-def _remove(path: Path) -> None:
-    try:
-        path.unlink()
-    except OSError:
-        pass
-
-
 class MLIC:
     """A stack of frames with their lights, mask and metadata.
 
@@ -142,7 +65,7 @@ class MLIC:
         Where the stack came from and what was chosen (notes, ``.lp``, matching, cache).
     """
 
-    def __init__(self, frames: Sequence[Frame], store: _Store, *, encoding: str,
+    def __init__(self, frames: Sequence[Frame], store: FrameStore, *, encoding: str,
                  lightfield: LightField | None = None, mask: np.ndarray | None = None,
                  metadata: dict[str, Any] | None = None) -> None:
         n, h, w, _ = store.shape
@@ -183,7 +106,7 @@ class MLIC:
         n = px.shape[0]
         names = list(names) if names is not None else [f"image{i + 1:02d}" for i in range(n)]
         dirs = _unit_rows(directions, n)
-        store = _Store(px.shape, px.dtype, on_disk=px.nbytes > memory_budget_mb * 2**20,
+        store = FrameStore(px.shape, px.dtype, on_disk=px.nbytes > memory_budget_mb * 2**20,
                        cache_dir=cache_dir)
         for i in range(n):
             store.put(i, px[i])
@@ -213,11 +136,11 @@ class MLIC:
         first = read_image(paths[0], space=space)
         shape = (len(paths), h, w, 3)
         nbytes = int(np.prod(shape)) * first.pixels.dtype.itemsize
-        store = _Store(shape, first.pixels.dtype, on_disk=nbytes > memory_budget_mb * 2**20,
+        store = FrameStore(shape, first.pixels.dtype, on_disk=nbytes > memory_budget_mb * 2**20,
                        cache_dir=cache_dir)
         try:
-            for i, p in enumerate(paths):
-                d = first if i == 0 else read_image(p, space=space)
+            for i, (p, d) in enumerate(zip(paths, _decode_ahead(paths, first, space),
+                                           strict=True)):
                 if d.pixels.shape != (h, w, 3):
                     raise InputError(f"mismatched frame sizes: {p.name} decodes to "
                                      f"{d.pixels.shape[1]}x{d.pixels.shape[0]}, the frames "
@@ -308,6 +231,21 @@ class MLIC:
             v1 = min(h, v0 + step)
             yield v0, v1, to_float(self._store.band(v0, v1), self.encoding, space=space)
 
+    def light_rows(self, i: int, v0: int, v1: int) -> tuple[np.ndarray, np.ndarray]:
+        """Frame i's light at every pixel of rows v0 … v1−1.
+
+        Returns (directions (v1 − v0, W, 3) float32 unit, intensity (v1 − v0, W) float32):
+        from the light field when there is one, else the frame's direction and 1.
+        """
+        w = self.size_px[0]
+        if self.lightfield is not None:
+            return self.lightfield.rows(i, v0, v1, w)
+        d = self.frames[i].direction
+        if d is None:
+            raise InputError(f"frame {self.frames[i].name} has no light direction; give an .lp")
+        dirs = np.broadcast_to(np.asarray(d, np.float32), (v1 - v0, w, 3)).copy()
+        return dirs, np.ones((v1 - v0, w), np.float32)
+
     def with_lights(self, directions: np.ndarray | None, *,
                     lightfield: LightField | None = None) -> MLIC:
         """A stack sharing these pixels with new lights (N, 3) and light field."""
@@ -331,6 +269,28 @@ class MLIC:
         w, h = self.size_px
         where = "on disk" if self.on_disk else "in memory"
         return f"MLIC({self.n_frames} frames, {w}x{h}, {self.dtype}, {self.encoding}, {where})"
+
+
+def _decode_ahead(paths: Sequence[Path], first, space: str, *, ahead: int = 4):
+    """Decoded frames in order; a few threads decode ahead (OpenCV releases the GIL)."""
+    from collections import deque
+    from concurrent.futures import ThreadPoolExecutor
+
+    yield first
+    workers = max(1, min(4, (os.cpu_count() or 1)))
+    with ThreadPoolExecutor(max_workers=workers) as ex:
+        pending: deque = deque()
+        todo = iter(paths[1:])
+        for p in todo:
+            pending.append(ex.submit(read_image, p, space=space))
+            if len(pending) >= ahead:
+                break
+        while pending:
+            d = pending.popleft().result()
+            nxt = next(todo, None)
+            if nxt is not None:
+                pending.append(ex.submit(read_image, nxt, space=space))
+            yield d
 
 
 def _unit_rows(directions: np.ndarray | None, n: int) -> np.ndarray | None:

@@ -143,9 +143,10 @@ def test_real_set_decodes(shared_data):
 _RSS_SCRIPT = r"""
 import resource, sys
 import numpy as np
-from rtiacq.core.mlic import MLIC, Frame, _Store
+from rtiacq.core.framecache import FrameStore
+from rtiacq.core.mlic import MLIC, Frame
 n, h, w = 40, 1200, 1600            # 40 x 1600 x 1200 x 3 x 2 B = 461 MB on disk
-store = _Store((n, h, w, 3), np.uint16, on_disk=True, cache_dir=sys.argv[1])
+store = FrameStore((n, h, w, 3), np.uint16, on_disk=True, cache_dir=sys.argv[1])
 rng = np.random.default_rng(0)
 frame = rng.integers(0, 65535, (h, w, 3), dtype=np.uint16)
 for i in range(n):
@@ -172,3 +173,16 @@ def test_resident_memory_bounded_for_a_big_stack(tmp_path):
     # one band is 40 x 8 x 1600 x 3: 3 MB native + 6 MB float; the stack is 461 MB
     assert peak - base < 64, (base, peak)
     assert not list(tmp_path.glob("*.npy"))
+
+
+def test_light_rows(tmp_path):
+    _, names = _folder(tmp_path, n=3)
+    m = MLIC.from_folder(tmp_path)
+    d, k = m.light_rows(1, 2, 5)
+    assert d.shape == (3, 40, 3) and np.allclose(d, _dirs(3)[1], atol=1e-6) and np.all(k == 1)
+    lf = LightField.constant(names, _dirs(3), m.size_px, intensity=np.array([1, 2, 3]))
+    d2, k2 = m.with_lights(_dirs(3), lightfield=lf).light_rows(2, 0, 4)
+    assert np.allclose(d2, _dirs(3)[2], atol=1e-6) and np.allclose(k2, 3)
+    with pytest.raises(InputError, match="no light direction"):
+        MLIC.from_arrays(np.zeros((1, 2, 2, 3), np.uint8), None, encoding="srgb").light_rows(
+            0, 0, 1)
