@@ -14,7 +14,6 @@ from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
-from scipy import ndimage
 
 from calibration.circle import CircleFit, fit_circle, radial_edge_points
 from calibration.scan import StackScan
@@ -36,6 +35,19 @@ class Sphere:
 
 
 # ------------------------------------------------------------------------ detection
+
+def stack_median(stack: np.ndarray, *, rows: int = 64) -> np.ndarray:
+    """Per-pixel median over axis 0 of an (N, H, W) stack, in row bands (float32)."""
+    n, h, w = stack.shape
+    out = np.empty((h, w), np.float32)
+    k = n // 2
+    for v0 in range(0, h, rows):
+        band = np.ascontiguousarray(stack[:, v0:v0 + rows].reshape(n, -1).T, dtype=np.float32)
+        part = np.partition(band, (k - 1, k) if n % 2 == 0 else k, axis=1)
+        med = part[:, k] if n % 2 else 0.5 * (part[:, k - 1] + part[:, k])
+        out[v0:v0 + rows] = med.reshape(-1, w)
+    return out
+
 
 def _spots(reduced: np.ndarray, med: np.ndarray, *, max_area: int) -> np.ndarray:
     """(K, 3) spot centroids (u, v, frame) in reduced coordinates."""
@@ -75,9 +87,11 @@ def _circle_scores(maps, centres: np.ndarray, radii: np.ndarray, n_ang: int = 72
     uu = centres[:, 0, None, None] + radii[None, :, None] * ca[None, None, :]
     vv = centres[:, 1, None, None] + radii[None, :, None] * sa[None, None, :]
     best = None
+    mu = uu.reshape(-1, n_ang).astype(np.float32)
+    mv = vv.reshape(-1, n_ang).astype(np.float32)
     for gx, gy in maps:
-        sx = ndimage.map_coordinates(gx, [vv.ravel(), uu.ravel()], order=1, mode="nearest")
-        sy = ndimage.map_coordinates(gy, [vv.ravel(), uu.ravel()], order=1, mode="nearest")
+        sx = cv2.remap(gx, mu, mv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        sy = cv2.remap(gy, mu, mv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         rad = np.abs(sx.reshape(uu.shape) * ca + sy.reshape(uu.shape) * sa)
         s = np.clip(rad, 0, 1).mean(axis=2)
         best = s if best is None else np.maximum(best, s)
@@ -86,22 +100,25 @@ def _circle_scores(maps, centres: np.ndarray, radii: np.ndarray, n_ang: int = 72
 
 def _search_circle(maps, c0: np.ndarray, extent: float, r_lo: float, r_hi: float,
                    shape: tuple[int, int]) -> tuple[np.ndarray, float, float]:
+    """Coarse-to-fine search of the circle with the strongest radial edge."""
     half = 0.6 * extent + 2.0
-    step = max(0.5, half / 10.0)
-    rstep = max(0.5, r_lo / 40.0)
+    step = max(0.5, half / 4.0)
+    rstep = max(0.5, r_lo / 20.0)
     centre = c0.astype(np.float64)
     radii = np.arange(r_lo, r_hi + rstep, rstep)
-    for _ in range(3):
+    score = 0.0
+    r_best = float(radii[0])
+    for _ in range(4):
         offs = np.arange(-half, half + 1e-9, step)
         cu, cv = np.meshgrid(centre[0] + offs, centre[1] + offs)
         cs = np.column_stack([cu.ravel(), cv.ravel()])
-        sc = _circle_scores(maps, cs, radii)
+        sc = _circle_scores(maps, cs, radii, n_ang=48)
         ci, ri = np.unravel_index(np.argmax(sc), sc.shape)
-        centre, r_best, score = cs[ci], radii[ri], float(sc[ci, ri])
-        half, step = 2 * step, step / 4.0
-        radii = np.arange(max(r_lo, r_best - 3 * rstep), r_best + 3 * rstep + 1e-9, rstep / 4)
-        rstep /= 4
-    return centre, float(r_best), score
+        centre, r_best, score = cs[ci], float(radii[ri]), float(sc[ci, ri])
+        half, step = 2 * step, step / 2.0
+        radii = np.arange(max(r_lo, r_best - 2 * rstep), r_best + 2 * rstep + 1e-9, rstep / 2)
+        rstep /= 2
+    return centre, r_best, score
 
 
 def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0,
@@ -114,10 +131,20 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0,
     red = scan.reduced
     n, h, w = red.shape
     s = float(scan.scale)
-    med = np.median(red, axis=0).astype(np.float32)
     mx = red.max(axis=0)
-    max_area = max(9, int(0.002 * h * w))
-    spots = _spots(red, med, max_area=max_area)
+    # spots only need coarse positions and the median only a coarse map: on big stacks
+    # both are computed at half resolution
+    if max(h, w) > 700:
+        half = np.stack([cv2.resize(f, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
+                         for f in red])
+        med_half = stack_median(half)
+        med = cv2.resize(med_half, (w, h), interpolation=cv2.INTER_LINEAR)
+        spots = _spots(half, med_half, max_area=max(9, int(0.0005 * h * w)))
+        spots[:, :2] = spots[:, :2] * 2.0 + 0.5
+        del half
+    else:
+        med = stack_median(red)
+        spots = _spots(red, med, max_area=max(9, int(0.002 * h * w)))
     if len(spots) == 0:
         return []
     link = max(3, int(round(0.02 * max(h, w))))
@@ -153,7 +180,7 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0,
         spec = float(np.median(mx[disc] / (med[disc] + eps)))
         inside = np.hypot(*(pts - centre).T) <= 1.02 * radius
         frames_inside = len(np.unique(sel[inside, 2]))
-        if spec < 3.0 or frames_inside < max(min_frames, 0.6 * len(frames)):
+        if spec < 1.3 or frames_inside < max(min_frames, 0.6 * len(frames)):
             continue
         found.append(((float(centre[0] * s + (s - 1) / 2), float(centre[1] * s + (s - 1) / 2)),
                       float(radius * s), score * len(frames)))
@@ -191,9 +218,8 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
     u0, v0 = box[0], box[1]
     native = scan.crop_stack(box)
     mx = scan.to_linear(native.max(axis=0))
-    med = scan.to_linear(np.median(native, axis=0).astype(native.dtype))
-    eps = 0.01 * max(float(mx.max()), 1e-4)
-    images = [np.log(mx + eps), np.log(med + eps)]
+    med = scan.to_linear(np.round(stack_median(native)).astype(native.dtype))
+    images = [mx, med]
     c = np.array([center_px[0] - u0, center_px[1] - v0], dtype=np.float64)
     r = float(radius_px)
     best: CircleFit | None = None

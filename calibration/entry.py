@@ -1,0 +1,325 @@
+"""Calibration's one entry point: ``calibrate(mlic, options) -> CalibrationResult``.
+
+Order: one decoding pass (reduced stack + full-resolution gray), drift measurement,
+spheres (given or found), highlights, per-sphere directions and uncertainties, the light
+model (directional / near / affine) and the per-pixel light field, intensity factors.
+Every step is recorded with whether it ran and why.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from calibration.highlights import Highlight, find_highlights
+from calibration.lights import FusedLights, ModelChoice, choose_light_model, fuse_directions
+from calibration.near import (
+    Positions,
+    affine_lightfield,
+    intersect_rays,
+    lp_directions_from_positions,
+    near_lightfield,
+    reflection_points_px,
+)
+from calibration.reflection import (
+    direction_uncertainty_deg,
+    directions_orthographic,
+    sphere_normals,
+)
+from calibration.scan import StackScan, scan_frames
+from calibration.spheres import Sphere, crop_box, detect_spheres, refine_sphere, renumber
+from rtiacq.core.errors import CalibrationError
+from rtiacq.core.lightfield import LightField
+
+
+@dataclass(frozen=True)
+class CalibrationOptions:
+    """What ``rtiacq calibrate`` lets the user choose (CLI.md)."""
+
+    spheres: tuple[Sphere, ...] | None = None
+    sphere_kind: str = "black"
+    light_model: str = "auto"
+    focal_mm: float | None = None
+    sensor_width_mm: float | None = None
+    dome_radius_mm: float | None = None
+    mm_per_px: float | None = None
+    align: str = "auto"
+    drift_threshold_px: float = 0.25
+    max_tilt_deg: float = 50.0
+    grid: int = 17
+    white: str = "none"
+
+
+@dataclass(frozen=True)
+class Step:
+    name: str
+    done: bool
+    reason: str
+    seconds: float = 0.0
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """Everything INTERFACES.md §3 serialises.
+
+    ``sphere_directions`` (S, N, 3) NaN where missing; ``sphere_uncertainty_deg`` (S, N);
+    ``lights`` the fused per-frame estimate; ``lp_directions`` (N, 3) what ``lights.lp``
+    holds (NaN rows for frames without light); ``positions`` for the near model.
+    """
+
+    frames: list[str]
+    frame_paths: list[str]
+    size_px: tuple[int, int]
+    spheres: list[Sphere]
+    highlights: list[list[Highlight]]
+    sphere_directions: np.ndarray
+    sphere_uncertainty_deg: np.ndarray
+    lights: FusedLights
+    light_flags: list[list[str]]
+    model: ModelChoice
+    positions: Positions | None
+    lp_directions: np.ndarray
+    lightfield: LightField
+    alignment: dict
+    intensity: dict
+    no_light: list[str]
+    steps: list[Step]
+    mm_per_px: float | None = None
+    notes: list[str] = field(default_factory=list)
+    overlays: dict = field(default_factory=dict)
+
+
+def _frame_source(mlic):
+    """(names, paths, reader, encoding) from an MLIC, an InputSet or a list of paths."""
+    from rtiacq.core.imageio import read_image
+
+    if hasattr(mlic, "native") and hasattr(mlic, "frames"):
+        names = [f.name for f in mlic.frames]
+        paths = [str(getattr(f, "path", f.name)) for f in mlic.frames]
+        return names, paths, mlic.native, getattr(mlic, "encoding", "srgb")
+    paths = [Path(p) for p in (mlic.frame_paths if hasattr(mlic, "frame_paths") else mlic)]
+    enc = getattr(mlic, "encoding", None)
+    first = {}
+
+    def reader(i: int) -> np.ndarray:
+        d = read_image(paths[i], space=enc if enc in ("srgb", "linear") else "auto")
+        first.setdefault("encoding", d.encoding)
+        return d.pixels
+
+    if enc is None:
+        enc = read_image(paths[0]).encoding
+    return [p.name for p in paths], [str(p) for p in paths], reader, enc
+
+
+class _Timer:
+    def __init__(self) -> None:
+        self.t0 = time.perf_counter()
+
+    def __call__(self) -> float:
+        t = time.perf_counter() - self.t0
+        self.t0 = time.perf_counter()
+        return t
+
+
+def _drift(scan: StackScan, options: CalibrationOptions, spheres_hint=None) -> dict:
+    from calibration import align
+
+    res = align.measure_drift(iter(scan.gray))
+    shifts = np.asarray(res.shifts_px, dtype=np.float64)
+    worst = float(np.max(np.hypot(shifts[:, 0], shifts[:, 1]))) if len(shifts) else 0.0
+    apply = options.align != "off" and worst > options.drift_threshold_px
+    reason = (f"largest measured drift {worst:.2f} px "
+              f"{'>' if apply else '≤'} threshold {options.drift_threshold_px:g} px")
+    return {"measured_drift_px": shifts.round(4).tolist(), "applied": bool(apply),
+            "model": "translation" if apply else None, "reason": reason,
+            "warps": ([[[1.0, 0.0, -du], [0.0, 1.0, -dv]] for du, dv in shifts]
+                      if apply else None),
+            "_shifts": shifts}
+
+
+def _saturated_everywhere(scan: StackScan, sph: Sphere) -> bool:
+    box = crop_box(sph.center_px, sph.radius_px, scan.size_px, margin=0.7)
+    native = scan.crop_stack(box)
+    sat = native >= 0.98 * scan.full_scale
+    frac = sat.reshape(len(native), -1).mean(axis=1)
+    return bool(np.all(frac >= 0.5))
+
+
+def calibrate(mlic, options: CalibrationOptions | None = None, *,
+              progress=None) -> CalibrationResult:
+    """Find spheres and lights of an MLIC and build its light field.
+
+    Parameters
+    ----------
+    mlic : an ``MLIC`` (``frames``, ``native(i)``), an ``InputSet`` (``frame_paths``) or a
+        list of frame paths.
+    options : CalibrationOptions
+    progress : optional callable ``(frame_index)`` called after each frame is decoded.
+
+    Raises
+    ------
+    CalibrationError
+        No sphere found (hint: ``--spheres``), a sphere saturated in every frame.
+    InputError
+        Frames of different sizes, a corrupt frame.
+    """
+    opt = options or CalibrationOptions()
+    steps: list[Step] = []
+    notes: list[str] = []
+    tick = _Timer()
+    names, paths, reader, encoding = _frame_source(mlic)
+    n = len(names)
+    if n < 2:
+        raise CalibrationError(f"{n} frame(s): calibration needs a stack of frames")
+    scan = scan_frames(reader, n, encoding=encoding, names=names, progress=progress)
+    steps.append(Step("decode", True, f"{n} frames {scan.size_px[0]}x{scan.size_px[1]} "
+                      f"{encoding}, one pass; statistics at 1/{scan.scale}", tick()))
+
+    # --- alignment (measurement always, unless off)
+    if opt.align == "off":
+        alignment = {"measured_drift_px": None, "applied": False, "model": None,
+                     "reason": "--align off", "warps": None}
+        steps.append(Step("alignment", False, "--align off", tick()))
+        shifts = np.zeros((n, 2))
+    else:
+        alignment = _drift(scan, opt)
+        shifts = alignment.pop("_shifts")
+        steps.append(Step("measure_drift", True, alignment["reason"], tick()))
+        if not alignment["applied"]:
+            shifts = np.zeros((n, 2))
+        steps.append(Step("registration", alignment["applied"],
+                          ("highlights mapped to frame 1 by the measured shifts"
+                           if alignment["applied"] else "not needed: " + alignment["reason"]),
+                          0.0))
+
+    # --- spheres
+    if opt.spheres:
+        spheres = renumber(list(opt.spheres))
+        steps.append(Step("find_spheres", False, f"{len(spheres)} sphere(s) given "
+                          f"({spheres[0].source})", tick()))
+    else:
+        found = detect_spheres(scan)
+        if not found:
+            raise CalibrationError(
+                f"no reflective sphere found in the {n} frames (no highlight trail with a "
+                f"circular rim)", hint="pass --spheres SPHERES.json or a .relight project")
+        spheres = [refine_sphere(scan, c, r, sphere_id=k + 1, kind=opt.sphere_kind)
+                   for k, (c, r, _s) in enumerate(found)]
+        spheres.sort(key=lambda s: (s.center_px[1] > scan.size_px[1] / 2, s.center_px[0]))
+        spheres = renumber(spheres)
+        steps.append(Step("find_spheres", True, f"{len(spheres)} sphere(s) found from the "
+                          f"highlight trails; rims fitted to sub-pixel on full-resolution "
+                          f"crops", tick()))
+    for s in spheres:
+        if _saturated_everywhere(scan, s):
+            raise CalibrationError(
+                f"sphere {s.id} at ({s.center_px[0]:.0f}, {s.center_px[1]:.0f}) is saturated "
+                f"in every frame; nothing to locate", hint="shoot with a shorter exposure")
+
+    # --- highlights and per-sphere directions
+    s_count = len(spheres)
+    dirs = np.full((s_count, n, 3), np.nan)
+    unc = np.full((s_count, n), np.inf)
+    normals = np.full((s_count, n, 3), np.nan)
+    all_hl: list[list[Highlight]] = []
+    for k, s in enumerate(spheres):
+        hl = find_highlights(scan, s, max_tilt_deg=opt.max_tilt_deg)
+        all_hl.append(hl)
+        ok = np.array([h.position_px is not None for h in hl])
+        if not ok.any():
+            continue
+        pos = np.array([h.position_px for h in hl if h.position_px is not None])
+        pos = pos - shifts[ok]
+        dirs[k, ok] = directions_orthographic(s.center_px, s.radius_px, pos)
+        normals[k, ok] = sphere_normals(s.center_px, s.radius_px, pos)
+        sig = np.array([h.sigma_px for h in hl if h.position_px is not None])
+        unc[k, ok] = direction_uncertainty_deg(
+            s.center_px, s.radius_px, pos, highlight_sigma_px=sig,
+            center_sigma_px=s.center_sigma_px, radius_sigma_px=s.radius_sigma_px)
+    overlays = {}
+    for s in spheres:
+        box = crop_box(s.center_px, s.radius_px, scan.size_px, margin=1.2)
+        overlays[s.id] = (scan.crop_stack(box).max(axis=0), (box[0], box[1]))
+    n_found = int(np.isfinite(dirs[..., 0]).sum())
+    steps.append(Step("highlights", True, f"{n_found} of {s_count * n} sphere-frame highlights "
+                      f"located (search disc tilt ≤ {opt.max_tilt_deg:g}°)", tick()))
+    if opt.focal_mm and opt.sensor_width_mm:
+        notes.append("perspective reflection is not implemented yet; orthographic used")
+    steps.append(Step("perspective", False, "orthographic reflection (no focal length given)"
+                      if not (opt.focal_mm and opt.sensor_width_mm) else
+                      "perspective model not implemented yet: orthographic used", 0.0))
+
+    # --- flags, fusion, model
+    flags: list[list[str]] = [[] for _ in range(n)]
+    usable = np.isfinite(dirs[..., 0])
+    for k, hl in enumerate(all_hl):
+        for h in hl:
+            if h.saturated:
+                flags[h.frame].append(f"sphere {spheres[k].id} clipped")
+            if h.on_rim:
+                flags[h.frame].append(f"sphere {spheres[k].id} near the rim")
+            if h.in_shadow:
+                flags[h.frame].append(f"sphere {spheres[k].id} in shadow")
+    fused = fuse_directions(dirs, unc, sphere_ids=[s.id for s in spheres], usable=usable)
+    requested = opt.light_model
+    if requested in ("near", "affine") and s_count < (2 if requested == "near" else 3):
+        raise CalibrationError(f"--light-model {requested} needs at least "
+                               f"{2 if requested == 'near' else 3} spheres; {s_count} found",
+                               hint="use --light-model directional")
+    model = choose_light_model(dirs, unc, requested=requested)
+    steps.append(Step("light_model", True, f"{model.chosen}: {model.reason}", tick()))
+    no_light = [names[i] for i in range(n) if not np.isfinite(fused.directions[i, 0])]
+    for i in range(n):
+        if not np.isfinite(fused.directions[i, 0]):
+            flags[i].append("no light: every sphere in shadow")
+
+    positions = None
+    mm = opt.mm_per_px
+    lit = np.isfinite(fused.directions[:, 0])
+    if model.chosen == "near":
+        origins = np.stack([reflection_points_px(s.center_px, s.radius_px, normals[k],
+                                                 scan.size_px) for k, s in enumerate(spheres)])
+        positions = intersect_rays(origins, dirs)
+        ok = np.isfinite(positions.positions_px[:, 0])
+        lp_dirs = np.full((n, 3), np.nan)
+        lp_dirs[ok] = lp_directions_from_positions(positions.positions_px[ok])
+        lp_dirs[~ok & lit] = fused.directions[~ok & lit]
+        pos_fill = positions.positions_px.copy()
+        if (~ok & lit).any():
+            med_r = float(np.nanmedian(np.linalg.norm(positions.positions_px[ok], axis=1)))
+            pos_fill[~ok & lit] = fused.directions[~ok & lit] * med_r
+        pos_fill[~lit] = np.array([0.0, 0.0, 1.0]) * float(np.nanmedian(
+            np.linalg.norm(pos_fill[lit], axis=1)))
+        lf = near_lightfield(names, pos_fill, scan.size_px, grid=opt.grid)
+        steps.append(Step("positions", True, f"{int(ok.sum())} light positions by least-squares "
+                          f"ray intersection over {s_count} spheres (median conditioning "
+                          f"{float(np.nanmedian(positions.conditioning[ok])):.3g})", tick()))
+        steps.append(Step("inverse_square", True, "1/d² factors from the 3D positions", 0.0))
+    elif model.chosen == "affine":
+        centres = np.array([s.center_px for s in spheres])
+        lf = affine_lightfield(names, centres, dirs, scan.size_px, grid=opt.grid)
+        lp_dirs = fused.directions.copy()
+        steps.append(Step("positions", False, "affine per-pixel interpolation over the sphere "
+                          "positions (RTITool)", tick()))
+        steps.append(Step("inverse_square", False, "affine model has no positions", 0.0))
+    else:
+        lp_dirs = fused.directions.copy()
+        fill = np.where(lit[:, None], fused.directions, np.array([0.0, 0.0, 1.0]))
+        lf = LightField.constant(names, fill, scan.size_px, grid=opt.grid)
+        steps.append(Step("positions", False, "directional model: lights at infinity", 0.0))
+        steps.append(Step("inverse_square", False, "directional model: no falloff", 0.0))
+    steps.append(Step("flat_field", False, "no white reference requested (--white none)"
+                      if opt.white == "none" else
+                      f"--white {opt.white}: flat field not wired in yet", 0.0))
+    steps.append(Step("dark_frame", False, "no dark frame given", 0.0))
+    intensity = {"flat_field": None, "inverse_square": model.chosen == "near",
+                 "dark_frame": None}
+    return CalibrationResult(
+        frames=names, frame_paths=paths, size_px=scan.size_px, spheres=spheres,
+        highlights=all_hl, sphere_directions=dirs, sphere_uncertainty_deg=unc, lights=fused,
+        light_flags=flags, model=model, positions=positions, lp_directions=lp_dirs,
+        lightfield=lf, alignment=alignment, intensity=intensity, no_light=no_light,
+        steps=steps, mm_per_px=mm, notes=notes, overlays=overlays)
