@@ -24,7 +24,7 @@ from rtiacq.core.lightfield import LightField, read_lightfield
 DEFAULT_MEMORY_BUDGET_MB = 2048
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Frame:
     """One frame: file ``name``, source ``path`` (or None), light ``direction`` (3,) float64
     unit vector or None, ``band`` name, ``exposure_s`` (None when unknown)."""
@@ -121,9 +121,12 @@ class MLIC:
     def from_folder(cls, dir: str | os.PathLike, *, lp: str | os.PathLike | None = None,
                     space: str = "auto", band: str | None = None,
                     memory_budget_mb: float = DEFAULT_MEMORY_BUDGET_MB,
-                    cache_dir: str | os.PathLike | None = None) -> MLIC:
+                    cache_dir: str | os.PathLike | None = None,
+                    raw_wb: tuple[float, float, float, float] | None = None) -> MLIC:
         """Find the frames and lights of a folder (INTERFACES.md §1) and decode every frame
         once, into memory or, above ``memory_budget_mb``, into the on-disk cache.
+        ``raw_wb`` is the one white balance every RAW frame gets (default: the camera's
+        daylight multipliers).
 
         Raises :class:`InputError` (missing, unreadable, truncated, mismatched frames) and
         :class:`FormatError` (bad `.lp`).
@@ -133,13 +136,13 @@ class MLIC:
         found = find_input(dir, lp=lp, space=space, band=band)
         paths = found.frame_paths
         w, h = found.size_px
-        first = read_image(paths[0], space=space)
+        first = read_image(paths[0], space=space, raw_wb=raw_wb)
         shape = (len(paths), h, w, 3)
         nbytes = int(np.prod(shape)) * first.pixels.dtype.itemsize
         store = FrameStore(shape, first.pixels.dtype, on_disk=nbytes > memory_budget_mb * 2**20,
                        cache_dir=cache_dir)
         try:
-            for i, (p, d) in enumerate(zip(paths, _decode_ahead(paths, first, space),
+            for i, (p, d) in enumerate(zip(paths, _decode_ahead(paths, first, space, raw_wb),
                                            strict=True)):
                 if d.pixels.shape != (h, w, 3):
                     raise InputError(f"mismatched frame sizes: {p.name} decodes to "
@@ -271,7 +274,7 @@ class MLIC:
         return f"MLIC({self.n_frames} frames, {w}x{h}, {self.dtype}, {self.encoding}, {where})"
 
 
-def _decode_ahead(paths: Sequence[Path], first, space: str, *, ahead: int = 4):
+def _decode_ahead(paths: Sequence[Path], first, space: str, raw_wb, *, ahead: int = 4):
     """Decoded frames in order; a few threads decode ahead (OpenCV releases the GIL)."""
     from collections import deque
     from concurrent.futures import ThreadPoolExecutor
@@ -282,14 +285,14 @@ def _decode_ahead(paths: Sequence[Path], first, space: str, *, ahead: int = 4):
         pending: deque = deque()
         todo = iter(paths[1:])
         for p in todo:
-            pending.append(ex.submit(read_image, p, space=space))
+            pending.append(ex.submit(read_image, p, space=space, raw_wb=raw_wb))
             if len(pending) >= ahead:
                 break
         while pending:
             d = pending.popleft().result()
             nxt = next(todo, None)
             if nxt is not None:
-                pending.append(ex.submit(read_image, nxt, space=space))
+                pending.append(ex.submit(read_image, nxt, space=space, raw_wb=raw_wb))
             yield d
 
 

@@ -186,3 +186,15 @@ def test_light_rows(tmp_path):
     with pytest.raises(InputError, match="no light direction"):
         MLIC.from_arrays(np.zeros((1, 2, 2, 3), np.uint8), None, encoding="srgb").light_rows(
             0, 0, 1)
+
+
+def test_raw_stack_is_linear_16bit_with_one_white_balance(tmp_path, shared_data):
+    src = shared_data / "raw" / "RAW_KODAK_DC50.KDC"
+    for i in range(2):
+        (tmp_path / f"shot{i}.kdc").symlink_to(src)
+    m = MLIC.from_folder(tmp_path)
+    assert m.encoding == "linear" and m.dtype == np.uint16 and m.size_px == (768, 512)
+    assert np.array_equal(m.native(0), m.native(1))
+    wb = MLIC.from_folder(tmp_path, raw_wb=(2.0, 1.0, 1.0, 1.0))
+    r0, r1 = m.native(0)[..., 0].astype(float), wb.native(0)[..., 0].astype(float)
+    assert r1.mean() > 1.5 * r0.mean()  # the given balance is applied
