@@ -181,7 +181,7 @@ def _check_jpeg_complete(p: Path, data: bytes) -> None:
 def _check_png_complete(p: Path, data: bytes) -> None:
     if data[:8] != b"\x89PNG\r\n\x1a\n":
         raise InputError("not a PNG file (bad signature)", path=p)
-    if not data.endswith(_PNG_IEND):
+    if not (data.endswith(_PNG_IEND) or _PNG_IEND in data[-65536:] or _PNG_IEND in data):
         raise InputError("truncated PNG (no IEND chunk); re-copy the file", path=p)
 
 

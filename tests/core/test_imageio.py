@@ -121,3 +121,7 @@ def test_jpeg_with_trailing_data_is_fine(tmp_path):
     write_image(p, px)
     p.write_bytes(p.read_bytes() + b"TRAILER-DATA")
     assert read_image(p).pixels.shape == (32, 32, 3)
+    q = tmp_path / "t.png"
+    write_image(q, px)
+    q.write_bytes(q.read_bytes() + b"\x00" * 10)
+    assert np.array_equal(read_image(q).pixels, px)
