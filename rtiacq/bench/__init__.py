@@ -11,6 +11,7 @@ STAGES = {
     "render": "render",
     "calibrate": "calibrate",
     "fit": "fit",
+    "export": "export",
     "synthrti": "synthrti",
     "realrti": "realrti",
     "devices": "devices",
