@@ -39,10 +39,10 @@ def _gauss(x: np.ndarray) -> np.ndarray:
     t = np.arange(-_RADIUS, _RADIUS + 1, dtype=np.float64)
     k = np.exp(-t * t / (2 * _SIGMA * _SIGMA))
     k /= k.sum()
-    from scipy.ndimage import correlate1d
+    import cv2
 
-    y = correlate1d(x, k, axis=0, mode="constant")[_RADIUS:-_RADIUS]
-    return correlate1d(y, k, axis=1, mode="constant")[:, _RADIUS:-_RADIUS]
+    y = cv2.sepFilter2D(np.ascontiguousarray(x, np.float64), cv2.CV_64F, k, k)
+    return y[_RADIUS:-_RADIUS, _RADIUS:-_RADIUS]
 
 
 def ssim_map(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -128,11 +128,11 @@ def nearest_neighbour_chord(lights: np.ndarray) -> np.ndarray:
 
 
 def rbf_sigma_from_density(lights: np.ndarray, *, factor: float = 1.0) -> float:
-    """Fixed RBF kernel width from the light density: ``factor`` × median nearest-neighbour
+    """Fixed RBF kernel width from the light density: ``factor`` × mean nearest-neighbour
     chord distance of the input lights (chord units, as Relight's ``sigma``)."""
     if len(lights) < 2:
         raise ValueError("need at least 2 lights")
-    return float(factor * np.median(nearest_neighbour_chord(lights)))
+    return float(factor * np.mean(nearest_neighbour_chord(lights)))
 
 
 def rbf_weights_fixed(light: np.ndarray, lights: np.ndarray, sigma: float, *,

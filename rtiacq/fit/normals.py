@@ -45,12 +45,33 @@ def _solve(L: np.ndarray, Wt: np.ndarray, Y: np.ndarray) -> np.ndarray:
     else:
         G = np.einsum("npi,np,npj->pij", L, Wt, L, optimize=True)
         h = np.einsum("npi,np->pi", L, Wt * Y, optimize=True)
-    G = G + np.eye(3) * 1e-12
-    bad = np.abs(np.linalg.det(G)) < 1e-12
-    G[bad] = np.eye(3)
-    g = np.linalg.solve(G, h[..., None])[..., 0]
-    g[bad] = 0.0
-    return g
+    return _solve3(G, h)
+
+
+def _solve3(G: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Batched symmetric 3×3 solve by the adjugate (P, 3, 3), (P, 3) → (P, 3); singular
+    systems give 0."""
+    a, b, c = G[:, 0, 0], G[:, 0, 1], G[:, 0, 2]
+    d, e, f = G[:, 1, 1], G[:, 1, 2], G[:, 2, 2]
+    A, B, C = d * f - e * e, c * e - b * f, b * e - c * d
+    D, E, F = a * f - c * c, b * c - a * e, a * d - b * b
+    det = a * A + b * B + c * C
+    scale = np.maximum(np.abs(G).max(axis=(1, 2)), 1e-300) ** 3
+    ok = np.abs(det) > 1e-10 * scale
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    h0, h1, h2 = h[:, 0], h[:, 1], h[:, 2]
+    return np.stack([(A * h0 + B * h1 + C * h2) * inv, (B * h0 + D * h1 + E * h2) * inv,
+                     (C * h0 + E * h1 + F * h2) * inv], axis=1)
+
+
+def _masked_median_abs(r: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """Median of |r| over the kept samples of each pixel, r and keep (N, P) → (P,)."""
+    a = np.where(keep, np.abs(r), np.inf)
+    a.sort(axis=0)
+    cnt = keep.sum(axis=0)
+    idx = np.clip((cnt - 1) // 2, 0, a.shape[0] - 1)
+    med = a[idx, np.arange(a.shape[1])]
+    return np.where(cnt > 0, med, 0.0)
 
 
 def _ndotl(L: np.ndarray, n: np.ndarray) -> np.ndarray:
@@ -91,8 +112,7 @@ def normals_band(X: np.ndarray, L: np.ndarray, *, robust: str = "mu-sigma"
             W1[:, few] = Wt[:, few] > 0
             g1 = _solve(L, W1.astype(np.float64), Y)
             res = Y - np.sum((L if L.ndim == 3 else L[:, None, :]) * g1[None], axis=-1)
-            mad = 1.4826 * np.median(np.abs(np.where(W1, res, np.nan)), axis=0)
-            mad = np.nan_to_num(mad, nan=0.0)
+            mad = 1.4826 * _masked_median_abs(res, W1)
             W2 = W1 & ~(res > 3.0 * np.maximum(mad, 1e-6))
             few = W2.sum(axis=0) < MIN_SAMPLES
             W2[:, few] = W1[:, few]

@@ -21,7 +21,7 @@ from rtiacq.fit.lights import FitLights, Stack
 from rtiacq.fit.sinks import CoeffSink
 
 DEFAULT_PLANES = 9
-#: fixed width = this factor × median nearest-neighbour chord distance of the lights
+#: fixed width = this factor × mean nearest-neighbour chord distance of the lights
 SIGMA_DENSITY_FACTOR = 1.0
 
 
@@ -54,7 +54,7 @@ def fit_rbf(stack: Stack, lights: FitLights, *, planes: int = DEFAULT_PLANES,
                                              seed=seed, sink=sink, budget_mb=budget_mb)
     return Model(model="rbf", params={"planes": planes, "sigma": width,
                                       "sigma_source": "given" if sigma is not None
-                                      else f"{SIGMA_DENSITY_FACTOR:g} x median nearest-"
+                                      else f"{SIGMA_DENSITY_FACTOR:g} x mean nearest-"
                                            "neighbour chord of the lights",
                                       "interpolation": "fixed", "colorspace": "mrgb"},
                  coeffs=coeffs, basis=basis, mean=mean, lights=L, fit_space=fit_space,

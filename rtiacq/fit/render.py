@@ -71,7 +71,7 @@ def render(model: Model, light: np.ndarray, *, rbf: str | None = None,
     w = light_weights(model, light, rbf=rbf)
     coeffs = model.coeffs[sl]
     if model.model in ("ptm", "hsh"):
-        return np.einsum("hwkc,k->hwc", coeffs, w.astype(np.float32), optimize=True)
+        return np.matmul(w.astype(np.float32), coeffs)                 # (H, W, C)
     if model.model == "lptm":
         lum = coeffs[..., 0] @ w.astype(np.float32)
         return (model.chroma[sl] * lum[..., None]).astype(np.float32)
