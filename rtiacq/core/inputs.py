@@ -233,7 +233,8 @@ def find_input(dir: str | os.PathLike, *, lp: str | os.PathLike | None = None,
                                                                     folder.resolve())
         lpf = read_lp(lp_path, check_names=near)
         frames, directions, matched_by = _match(lpf, images, folder, notes)
-        ignored = [p for p in images if p not in set(frames)]
+        chosen = set(frames)
+        ignored = [p for p in images if p not in chosen]
         sizes = _size_groups(frames)
         counts = Counter(sizes.values())
         if len(counts) > 1:
@@ -259,7 +260,8 @@ def _frames_without_lp(folder: Path, images: list[Path], notes: list[str]):
     if len(tied) > 1 or n * 3 < 2 * len(images):
         raise _odd_sizes_error(folder, sizes, best_size if len(tied) == 1 else None)
     frames = [p for p in images if sizes[p] == best_size and _kind(p) == best_kind]
-    ignored = [p for p in images if p not in set(frames)]
+    chosen = set(frames)
+    ignored = [p for p in images if p not in chosen]
     notes.append(f"no .lp: frames are the {n} {best_kind} images of {best_size[0]}x"
                  f"{best_size[1]}")
     return frames, ignored, {p: sizes[p] for p in frames}
