@@ -118,3 +118,43 @@ def test_writer_leaves_nothing_on_failure(tmp_path, monkeypatch):
     with pytest.raises(RuntimeError):
         write_ptm(target, make("ptm"))
     assert target.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == ["x.ptm"]
+
+
+def _jpeg_ptm(fmt, planes, *, transform, order, ref):
+    """A hand-made JPEG PTM: ``planes`` (S, H, W) uint8 stored streams (bottom-up rows)."""
+    from rtiacq.export._planes import encode_plane
+
+    S, h, w = planes.shape
+    streams = [encode_plane(np.ascontiguousarray(p), "jpg", quality=100) for p in planes]
+    j = " ".join
+    head = (f"PTM_1.2\n{fmt}\n{w}\n{h}\n" + j(["1.0"] * 6) + "\n" + j(["0"] * 6) + "\n100\n"
+            + j(map(str, transform)) + "\n" + j(["0"] * S) + "\n" + j(["0"] * S) + "\n"
+            + j(map(str, order)) + "\n" + j(map(str, ref)) + "\n"
+            + j(str(len(s)) for s in streams) + "\n" + j(["0"] * S) + "\n")
+    return head.encode() + b"".join(streams)
+
+
+def test_jpeg_prediction_inversion_and_rgb_layout(tmp_path):
+    """Constant planes (exact in JPEG) check FORMATS.md §2.4 decoding: ``order[k]`` is the
+    position of stream k, ``value = stored + ref − 128`` with the reference inverted when
+    transform is 1, and ``PTM_FORMAT_JPEG_RGB`` stream i = colour i div 6, coefficient i mod 6."""
+    h, w = 16, 16
+    vals = np.array([10, 140, 30, 40, 50, 60, 70, 80, 90])
+    planes = np.stack([np.full((h, w), v, np.uint8) for v in vals])
+    # stream 1 predicted from stream 5 inverted; stream 5 decoded before 1
+    order = [0, 8, 1, 2, 3, 4, 5, 6, 7]
+    transform = [0, 1, 0, 0, 0, 0, 0, 0, 0]
+    ref = [-1, 5, -1, -1, -1, -1, -1, -1, -1]
+    p = tmp_path / "pred.ptm"
+    p.write_bytes(_jpeg_ptm("PTM_FORMAT_JPEG_LRGB", planes, transform=transform, order=order, ref=ref))
+    f = read_ptm_file(p)
+    assert f.coeff_bytes[0, 0, 0, 1] == (140 + (255 - 60) - 128) % 256
+    assert f.coeff_bytes[0, 0, 0, 5] == 60 and f.rgb_bytes[0, 0].tolist() == [70, 80, 90]
+    planes18 = np.stack([np.full((h, w), 10 * i + 5, np.uint8) for i in range(18)])
+    p = tmp_path / "rgb.ptm"
+    p.write_bytes(_jpeg_ptm("PTM_FORMAT_JPEG_RGB", planes18, transform=[0] * 18,
+                            order=list(range(18)), ref=[-1] * 18))
+    f = read_ptm_file(p)
+    assert f.coeff_bytes.shape == (h, w, 3, 6)
+    assert f.coeff_bytes[3, 4, 1, 2] == 10 * (6 + 2) + 5  # green, a2
+    assert read_ptm(p).model == "ptm"

@@ -223,3 +223,26 @@ def test_tiled_equals_flat(tmp_path):
     assert not (tiled_info.parent / "plane_0.png").exists()
     tiled = read_web(tiled_info)
     np.testing.assert_array_equal(tiled.coeffs, flat.coeffs)
+
+
+def test_failed_write_leaves_old_folder_untouched(tmp_path, monkeypatch):
+    import rtiacq.export.web as web
+
+    target = tmp_path / "w"
+    write_web(target, make("hsh"), plane_format="png")
+    before = sorted(p.name for p in target.iterdir())
+    calls = {"n": 0}
+    real = web.write_plane
+
+    def failing(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise OSError("disk full")
+        return real(*a, **k)
+
+    monkeypatch.setattr(web, "write_plane", failing)
+    with pytest.raises(OSError):
+        write_web(target, make("ptm"), plane_format="png")
+    assert sorted(p.name for p in target.iterdir()) == before
+    assert json.loads((target / "info.json").read_text())["type"] == "hsh"
+    assert [p.name for p in tmp_path.iterdir()] == ["w"]  # no temporary sibling left
