@@ -35,6 +35,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="web/dzi: share of each plane's values inside its 8-bit range (0.995)")
     p.add_argument("--ptm-jpeg", action="store_true",
                    help="lptm: write PTM_FORMAT_JPEG_LRGB instead of uncompressed LRGB")
+    p.add_argument("--with-normals", action="store_true",
+                   help="web/dzi: also write the normal map OpenLIME's normals option loads")
     p.add_argument("--bits", type=int, choices=[8, 16], default=8,
                    help="normal map depth (16 is an rtiacq extension)")
     add_output_options(p)
@@ -54,8 +56,9 @@ def run(args: argparse.Namespace) -> int:
     src = Path(args.model)
     model = load_model(src)
     out = Path(args.out) if args.out else default_out(src, args.format)
-    written = write_export(model, args.format, out, quality=args.quality, planes_as=args.planes_as,
-                     range_quantile=args.range_quantile, ptm_jpeg=args.ptm_jpeg, bits=args.bits)
+    written = write_export(model, args.format, out, quality=args.quality,
+                           planes_as=args.planes_as, range_quantile=args.range_quantile,
+                           ptm_jpeg=args.ptm_jpeg, bits=args.bits, normals=args.with_normals)
     rep.say(f"exported {model.model} as {args.format} -> {written}")
     rep.emit_json({"model": model.model, "format": args.format, "out": str(written)})
     return 0

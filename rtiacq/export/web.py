@@ -153,7 +153,7 @@ def encode_web(model: Model, *, range_quantile: float = 0.995,
 
 
 def write_web(folder: str | Path, model: Model, *, quality: int = 95, plane_format: str = "jpg",
-              tiled: bool = False, range_quantile: float = 0.995) -> Path:
+              tiled: bool = False, range_quantile: float = 0.995, normals: bool = False) -> Path:
     """Write ``model`` as a web folder (``info.json`` + planes), atomically as a whole.
 
     Parameters
@@ -163,6 +163,9 @@ def write_web(folder: str | Path, model: Model, *, quality: int = 95, plane_form
     plane_format : ``"jpg"`` (Relight's) or ``"png"`` (lossless).
     tiled : deep-zoom tiles (``plane_i.dzi`` + ``plane_i_files/``) instead of flat planes.
     range_quantile : fraction of each plane's values inside its 8-bit range (Relight: 0.995).
+    normals : also write the normal map ``normals.<fmt>`` (or ``normals.dzi``) in the planes'
+        layout, as OpenLIME's ``normals`` option loads it; encoding FORMATS.md §7 (JPEG at
+        quality 100, RGB, 4:4:4, as Relight's normals task writes it).
 
     Returns the ``info.json`` path.
     """
@@ -177,6 +180,15 @@ def write_web(folder: str | Path, model: Model, *, quality: int = 95, plane_form
             else:
                 write_plane(tmp / f"plane_{j}.{plane_format}", rgb, plane_format,
                             quality=quality, ycbcr=ycbcr)
+        if normals:
+            from rtiacq.export.maps import encode_normals, model_normals
+
+            nmap = encode_normals(model_normals(model))
+            if tiled:
+                write_dzi(tmp / "normals", nmap, fmt=plane_format, quality=100, ycbcr=False)
+            else:
+                write_plane(tmp / f"normals.{plane_format}", nmap, plane_format, quality=100,
+                            ycbcr=False)
         (tmp / "info.json").write_text(_json_text(doc), encoding="utf-8")
     return out / "info.json"
 

@@ -12,7 +12,7 @@ FORMATS = ("ptm", "rti", "web", "dzi", "normals", "albedo")
 
 def write_export(model: Model, fmt: str, out: str | Path, *, quality: int = 95,
                  planes_as: str = "jpg", range_quantile: float = 0.995, ptm_jpeg: bool = False,
-                 bits: int = 8) -> Path:
+                 bits: int = 8, normals: bool = False) -> Path:
     """Write ``model`` as ``fmt`` (one of :data:`FORMATS`) at ``out``; returns what was written
     (the web/dzi folder, or the file). Refusals are :class:`ExportError` with the reason."""
     out = Path(out)
@@ -21,7 +21,8 @@ def write_export(model: Model, fmt: str, out: str | Path, *, quality: int = 95,
     if fmt in ("web", "dzi"):
         from rtiacq.export.web import write_web
         return write_web(out, model, quality=quality, plane_format=planes_as,
-                         tiled=fmt == "dzi", range_quantile=range_quantile).parent
+                         tiled=fmt == "dzi", range_quantile=range_quantile,
+                         normals=normals).parent
     if fmt == "ptm":
         from rtiacq.export.ptm import write_ptm
         return write_ptm(out, model, jpeg=ptm_jpeg, quality=quality)

@@ -71,3 +71,13 @@ def test_refusals_exit_2_one_line_nothing_written(folders, tmp_path, kind, fmt, 
 def test_bad_model_path(tmp_path, capsys):
     assert main(["export", str(tmp_path / "nope"), "--format", "web"]) == 2
     assert "model not found" in capsys.readouterr().err
+
+
+def test_web_with_normals(folders, tmp_path):
+    out = tmp_path / "wn"
+    assert main(["export", str(folders["hsh"]), "--format", "web", "--with-normals",
+                 "--out", str(out), "-q"]) == 0
+    from rtiacq.export.maps import read_normal_map
+    n = read_normal_map(out / "normals.jpg")
+    assert n.shape == (30, 40, 3)
+    np.testing.assert_allclose(np.linalg.norm(n, axis=-1), 1.0, atol=1e-5)
