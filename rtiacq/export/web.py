@@ -272,9 +272,20 @@ def read_web(path: str | Path) -> Model:
     """
     info = _info_path(path)
     doc = read_info(info)
-    W, H = int(doc["width"]), int(doc["height"])
     cs, typ = doc["colorspace"], ("bilinear" if doc["type"] == "bln" else doc["type"])
-    P = int(sum(doc["yccplanes"])) if cs == "mycc" else int(doc["nplanes"])
+    try:
+        W, H = int(doc["width"]), int(doc["height"])
+        P = int(sum(doc["yccplanes"])) if cs == "mycc" else int(doc["nplanes"])
+        if cs == "mycc" and len(doc["yccplanes"]) != 3:
+            raise ValueError("yccplanes")
+        lights = np.asarray(doc.get("lights", []), dtype=np.float64).reshape(-1, 3)
+        if typ == "bilinear":
+            int(doc.get("resolution", 0))
+    except (TypeError, ValueError, KeyError):
+        raise FormatError("width, height, nplanes/yccplanes, lights or resolution is malformed",
+                          path=info) from None
+    if W <= 0 or H <= 0 or P <= 0:
+        raise FormatError(f"size {W}x{H} with {P} planes is not plausible", path=info)
     mat = doc["materials"][0] if doc["materials"] else {}
     try:
         scale = np.asarray(mat["scale"], dtype=np.float64)[:P]
@@ -284,9 +295,11 @@ def read_web(path: str | Path) -> Model:
     if len(scale) < P or len(bias) < P:
         raise FormatError(f"materials[0] has {len(scale)} scales for {P} planes", path=info)
     raw = _load_planes(info.parent, math.ceil(P / 3), str(doc.get("format", "jpg")), (W, H))[..., :P]
-    lights = np.asarray(doc.get("lights", []), dtype=np.float64).reshape(-1, 3)
     if len(lights):
-        lights = lights / np.linalg.norm(lights, axis=1, keepdims=True)
+        norm = np.linalg.norm(lights, axis=1, keepdims=True)
+        if not np.all(np.isfinite(lights)) or np.any(norm < 1e-4):
+            raise FormatError("lights holds a zero or non-finite direction", path=info)
+        lights = lights / norm
     params: dict[str, Any] = {"colorspace": cs}
     if "sigma" in doc:
         params["sigma"] = float(doc["sigma"])

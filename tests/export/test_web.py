@@ -207,6 +207,13 @@ def test_bad_input(tmp_path):
     (f / "info.json").write_text(json.dumps(doc))
     with pytest.raises(FormatError, match="basis has 10 values"):
         read_web(f)
+    for key, value in (("nplanes", "nine"), ("lights", [0.1, 0.2]), ("width", None)):
+        f = fresh(f"bad_{key}")
+        d = json.loads((f / "info.json").read_text())
+        d[key] = value
+        (f / "info.json").write_text(json.dumps(d))
+        with pytest.raises(FormatError, match="malformed"):
+            read_web(f)
     f = fresh("trunc")
     data = (f / "plane_0.png").read_bytes()
     (f / "plane_0.png").write_bytes(data[: len(data) // 2])
