@@ -43,7 +43,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("folder", nargs="?", help="input folder (INTERFACES.md §1); default: "
                                               "../shared/data/realrti/item1")
     ap.add_argument("--repeat", type=int, default=3, help="runs; the best is reported")
-    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--json", action="store_true", help="print one JSON object per row")
+    ap.add_argument("--no-mlic", action="store_true",
+                    help="skip the MLIC rows (in memory, and forced into the on-disk cache)")
     args = ap.parse_args(argv)
     folder = Path(args.folder) if args.folder else _default_folder()
     if folder is None:
@@ -60,12 +62,41 @@ def main(argv: list[str] | None = None) -> int:
     w, h = image_size(paths[0])
     mp = len(paths) * w * h / 1e6
     sec = decode_seconds(paths, repeat=args.repeat)
-    row = {"folder": str(folder), "frames": len(paths), "size": f"{w}x{h}",
+    row = {"what": "decode (read_image)", "folder": str(folder), "frames": len(paths), "size": f"{w}x{h}",
            "megapixels": round(mp, 6), "seconds": round(sec, 4),
            "s_per_mp": round(sec / mp, 5), "ratio": 1.0, "peak_rss_mb": round(peak_rss_mb(), 1)}
+    rows = [row]
+    if not args.no_mlic:
+        rows += _mlic_rows(folder, sec, mp, repeat=args.repeat)
     if args.json:
-        print(json.dumps(row))
+        for r in rows:
+            print(json.dumps(r))
     else:
-        print_table([row], ["frames", "size", "megapixels", "seconds", "s_per_mp", "ratio",
-                            "peak_rss_mb"])
+        print_table(rows, ["what", "frames", "size", "megapixels", "seconds", "s_per_mp",
+                           "ratio", "peak_rss_mb"])
     return 0
+
+
+def _mlic_rows(folder: Path, decode_s: float, mp: float, *, repeat: int) -> list[dict]:
+    """MLIC.from_folder in memory and through the on-disk cache, plus one pass of bands."""
+    import tempfile
+
+    from rtiacq.core.mlic import MLIC
+
+    out = []
+    with tempfile.TemporaryDirectory(prefix="rtiacq-bench-") as cache:
+        for what, budget in (("mlic in memory", 1e9), ("mlic on-disk cache", 0.0)):
+            def build(budget=budget):
+                m = MLIC.from_folder(folder, memory_budget_mb=budget, cache_dir=cache)
+                for _ in m.bands(rows=64):
+                    pass
+                m.close()
+                return m
+
+            t = timed(build, repeat=repeat)
+            out.append({"what": what + " + bands", "frames": t.value.n_frames,
+                        "megapixels": round(mp, 6), "seconds": round(t.seconds, 4),
+                        "s_per_mp": round(t.seconds / mp, 5),
+                        "ratio": round(t.seconds / decode_s, 3),
+                        "peak_rss_mb": round(peak_rss_mb(), 1)})
+    return out

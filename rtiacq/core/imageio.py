@@ -283,6 +283,18 @@ def _lut(bits: int, conversion: str) -> np.ndarray:
     return out
 
 
+def _lut8(pixels: np.ndarray, lut: np.ndarray) -> np.ndarray:
+    """``lut[pixels]`` for uint8 through cv2.LUT (about 10x faster than numpy indexing)."""
+    import cv2
+
+    src = np.ascontiguousarray(pixels)
+    if src.size == 0:
+        return np.zeros(src.shape, np.float32)
+    k = src.shape[-1] * (src.shape[-2] if src.ndim >= 2 else 1)
+    res = cv2.LUT(src.reshape(-1, k), lut.reshape(1, 256))
+    return res.reshape(src.shape)
+
+
 def to_float(pixels: np.ndarray, encoding: str, *, space: str = "linear",
              out: np.ndarray | None = None) -> np.ndarray:
     """Native-depth pixels → float32 in [0, 1] in the asked space.
@@ -307,9 +319,19 @@ def to_float(pixels: np.ndarray, encoding: str, *, space: str = "linear",
     if encoding not in ("srgb", "linear") or space not in ("srgb", "linear"):
         raise ValueError("encoding and space must be 'srgb' or 'linear'")
     conversion = "none" if encoding == space else ("decode" if encoding == "srgb" else "encode")
-    if pixels.dtype in (np.uint8, np.uint16):
-        lut = _lut(8 if pixels.dtype == np.uint8 else 16, conversion)
-        return np.take(lut, pixels, out=out)
+    if pixels.dtype == np.uint8:
+        res = _lut8(pixels, _lut(8, conversion))
+    elif pixels.dtype == np.uint16 and conversion == "none":
+        res = np.divide(pixels, np.float32(65535), dtype=np.float32, out=out)
+    elif pixels.dtype == np.uint16:
+        return np.take(_lut(16, conversion), pixels, out=out)
+    else:
+        res = None
+    if res is not None:
+        if out is not None and res is not out:
+            out[...] = res
+            return out
+        return res
     f = np.asarray(pixels, dtype=np.float32)
     if conversion == "decode":
         f = srgb_to_linear(f)

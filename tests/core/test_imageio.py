@@ -125,3 +125,20 @@ def test_jpeg_with_trailing_data_is_fine(tmp_path):
     write_image(q, px)
     q.write_bytes(q.read_bytes() + b"\x00" * 10)
     assert np.array_equal(read_image(q).pixels, px)
+
+
+@pytest.mark.parametrize("bits", [8, 16])
+@pytest.mark.parametrize("encoding", ["srgb", "linear"])
+@pytest.mark.parametrize("space", ["srgb", "linear"])
+def test_to_float_all_levels_match_the_curve(bits, encoding, space):
+    from rtiacq.core.colour import linear_to_srgb
+
+    top = 2 ** bits - 1
+    levels = np.arange(top + 1, dtype=np.uint8 if bits == 8 else np.uint16)
+    px = np.ascontiguousarray(np.stack([levels] * 3, -1)[None])  # (1, L, 3)
+    got = to_float(px[:, ::-1], encoding, space=space)[:, ::-1]  # non-contiguous input too
+    x = levels.astype(np.float64) / top
+    ref = x if encoding == space else (srgb_to_linear(x) if encoding == "srgb"
+                                       else linear_to_srgb(x))
+    assert got.dtype == np.float32 and got.shape == px.shape
+    assert np.max(np.abs(got[0, :, 1] - ref)) < 1e-7
