@@ -27,7 +27,7 @@ from rtiacq.core.lp import LpFile, read_lp
 LP_PREFERENCE = ("lights.lp", "dirs.lp")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class InputSet:
     """What :func:`find_input` found.
 

@@ -48,7 +48,7 @@ def _unit(d: np.ndarray) -> np.ndarray:
     return d / np.where(n > 0, n, 1)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LightField:
     """Per-frame light directions and intensity factors on a grid of pixel positions.
 

@@ -45,7 +45,7 @@ class LpMessage:
         return f"{path}:{self.line}: {self.level}: {self.text}"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LpFile:
     """A parsed `.lp` file.
 

@@ -21,7 +21,7 @@ import numpy as np
 from rtiacq.core.errors import FormatError, InputError, RtiacqWarning
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SphereSpec:
     """A reflective sphere of a project.
 
@@ -45,7 +45,7 @@ class SphereSpec:
     border_px: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class RelightProject:
     """A parsed `.relight` project.
 
