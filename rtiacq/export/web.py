@@ -48,7 +48,7 @@ MATERIAL_KEYS = {"rgb": ["scale", "bias"], "lrgb": ["scale", "bias"],
 # ------------------------------------------------------------------------------------ writing
 
 
-def _planes_and_doc(model: Model, *, range_quantile: float) -> tuple[np.ndarray, dict[str, Any]]:
+def _planes_and_doc(model: Model) -> tuple[np.ndarray, dict[str, Any]]:
     """Float planes (H, W, P) on the 0–1 scale and the type-specific JSON fields."""
     H = model.size_px[1]
     W = model.size_px[0]
@@ -136,7 +136,7 @@ def encode_web(model: Model, *, range_quantile: float = 0.995,
     _checks.require_finite(model, "web")
     if fmt not in PLANE_FORMATS:
         raise ExportError(f"plane format {fmt!r}: choose one of {', '.join(PLANE_FORMATS)}")
-    values, fields = _planes_and_doc(model, range_quantile=range_quantile)
+    values, fields = _planes_and_doc(model)
     lo, hi = value_range(values, quantile=range_quantile)
     if fields["colorspace"] == "lrgb":  # base colour: raw bytes, scale 1, bias 0 (Relight)
         lo[:3], hi[:3] = 0.0, 1.0

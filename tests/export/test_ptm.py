@@ -107,17 +107,30 @@ def test_bad_input_one_line_naming_file(tmp_path):
 
 
 def test_writer_leaves_nothing_on_failure(tmp_path, monkeypatch):
-    import rtiacq.export.ptm as mod
+    """A write that dies half-way (disk full) leaves the old file and no temporary sibling."""
+    from pathlib import Path
 
-    def boom(*a, **k):
-        raise RuntimeError("disk full")
+    real = Path.write_bytes
 
-    monkeypatch.setattr(mod, "encode_ptm_file", boom)
+    def half_then_fail(self, data):
+        real(self, data[: len(data) // 2])
+        raise OSError("No space left on device")
+
     target = tmp_path / "x.ptm"
     target.write_bytes(b"old")
-    with pytest.raises(RuntimeError):
+    monkeypatch.setattr(Path, "write_bytes", half_then_fail)
+    with pytest.raises(OSError):
         write_ptm(target, make("ptm"))
+    monkeypatch.undo()
     assert target.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == ["x.ptm"]
+
+
+def test_jpeg_lrgb_width_cropped_to_multiple_of_8(tmp_path):
+    from rtiacq.core.errors import RtiacqWarning
+
+    with pytest.warns(RtiacqWarning, match="cropped to 40"):
+        path = write_ptm(tmp_path / "c.ptm", make("lptm", size=(45, 16)), jpeg=True)
+    assert read_ptm(path).size_px == (40, 16)
 
 
 def _jpeg_ptm(fmt, planes, *, transform, order, ref):
