@@ -30,11 +30,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("out", metavar="OUT", help="output folder (replaced as a whole)")
     p.add_argument("--lights", default="49",
                    help="49 (SynthRTI ring), N (even spread) or a dome geometry FILE")
-    p.add_argument("--size", type=_size, default=(1024, 1024), metavar="W[xH]",
+    p.add_argument("--size", default="1024", metavar="W[xH]",
                    help="frame size in px (default 1024)")
     p.add_argument("--spheres", type=int, default=2, help="0-4 spheres at the corners (default 2)")
     p.add_argument("--sphere-diameter", type=float, default=150.0, metavar="PX")
-    p.add_argument("--sphere-kind", choices=["black", "chrome"], default="black")
+    p.add_argument("--sphere-kind", default="black", help="black (default) or chrome")
     p.add_argument("--material", default="stone",
                    help="stone, metal, ceramic, wood, plaster, gold or multi")
     g = p.add_mutually_exclusive_group()
@@ -48,8 +48,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="cast shadows of the relief (default on)")
     p.add_argument("--drift", type=float, default=0.0, metavar="PX",
                    help="shift each frame after the first by up to PX px")
-    p.add_argument("--white", choices=["patches", "strip", "none"], default="none")
-    p.add_argument("--format", choices=["jpg", "png16", "tiff16"], default="jpg")
+    p.add_argument("--white", default="none", help="patches, strip or none (default)")
+    p.add_argument("--format", default="jpg", help="jpg (default), png16 or tiff16")
     p.add_argument("--perspective", type=float, default=None, metavar="FOCAL_MM",
                    help="perspective camera of this focal length (default orthographic)")
     p.add_argument("--sensor-mm", type=float, default=36.0)
@@ -69,10 +69,14 @@ def config_from_args(args: argparse.Namespace):
     """The :class:`SceneConfig` the options describe (checked)."""
     from simulators.scene import SceneConfig, validate
 
+    try:
+        size = _size(str(args.size))
+    except argparse.ArgumentTypeError as exc:
+        raise InputError(f"--size {exc}") from None
     lights = args.lights
     if isinstance(lights, str) and lights.isdigit():
         lights = "49" if int(lights) == 49 else int(lights)
-    cfg = SceneConfig(size_px=tuple(args.size), lights=lights, spheres=args.spheres,
+    cfg = SceneConfig(size_px=size, lights=lights, spheres=args.spheres,
                       sphere_diameter_px=args.sphere_diameter, sphere_kind=args.sphere_kind,
                       material=args.material, near_radius=args.near, noise=args.noise,
                       vignetting=args.vignetting, drift_px=args.drift, white=args.white,

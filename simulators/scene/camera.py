@@ -78,9 +78,10 @@ def add_noise(img: np.ndarray, *, full_well_e: float, read_noise_e: float,
     several times faster than numpy's here.
     """
     img = np.ascontiguousarray(img, dtype=np.float32)
-    z = np.empty_like(img)
+    z = np.empty(img.size, np.float32)      # one channel: randn's scalars apply per channel
     cv2.setRNGSeed(int(seed) & 0x7FFFFFFF)
     cv2.randn(z, 0.0, 1.0)
+    z = z.reshape(img.shape)
     var = np.maximum(img, np.float32(0))
     var *= np.float32(1.0 / full_well_e)
     var += np.float32((read_noise_e / full_well_e) ** 2)
