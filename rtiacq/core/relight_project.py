@@ -61,6 +61,9 @@ class RelightProject:
         The image folder (``folder`` resolved against the project file's folder).
     messages : list of str
         Warnings found while reading (also emitted as :class:`RtiacqWarning`).
+    hidden : list of str
+        Images marked ``visible: false`` (current schema): kept for calibration, left out
+        of fitting.
     """
 
     image_size_px: tuple[int, int]
@@ -69,6 +72,7 @@ class RelightProject:
     schema: str = "legacy"
     folder: Path = Path(".")
     messages: list[str] = field(default_factory=list)
+    hidden: list[str] = field(default_factory=list)
 
     def directions(self) -> np.ndarray:
         """(N, 3) light per image, NaN rows where there is none."""
@@ -191,7 +195,8 @@ def read_relight_project(path: str | os.PathLike) -> RelightProject:
             d = _mean_direction([s.directions[i] for s in spheres])
         images.append((str(e["filename"]), d, bool(e.get("skip", False))))
     folder = p.parent / str(doc.get("folder", "."))
-    return RelightProject(size, images, spheres, schema, folder, messages)
+    hidden = [str(e["filename"]) for e in raw_images if e.get("visible", True) is False]
+    return RelightProject(size, images, spheres, schema, folder, messages, hidden)
 
 
 def _mean_direction(rows: list[np.ndarray]) -> np.ndarray | None:

@@ -1,5 +1,7 @@
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rtiacq.core.colour import srgb_to_linear
 from rtiacq.core.errors import InputError
@@ -142,3 +144,14 @@ def test_to_float_all_levels_match_the_curve(bits, encoding, space):
                                        else linear_to_srgb(x))
     assert got.dtype == np.float32 and got.shape == px.shape
     assert np.max(np.abs(got[0, :, 1] - ref)) < 1e-7
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 40), st.sampled_from([".png", ".tif"]),
+       st.integers(0, 2**32 - 1))
+def test_16bit_round_trip_property(tmp_path_factory, w, h, ext, seed):
+    px = np.random.default_rng(seed).integers(0, 65536, (h, w, 3), dtype=np.uint16)
+    p = tmp_path_factory.mktemp("rt") / f"x{ext}"
+    write_image(p, px)
+    assert np.array_equal(read_image(p).pixels, px)
+

@@ -46,7 +46,8 @@ def test_current_schema(tmp_path):
     doc = {
         "application": "RelightLab", "version": "2024.1", "width": 640, "height": 480,
         "folder": "imgs",
-        "images": [{"filename": f"a{i}.jpg", "skip": i == 2, "visible": True} for i in range(3)],
+        "images": [{"filename": f"a{i}.jpg", "skip": i == 2, "visible": i != 1}
+                   for i in range(3)],
         "dome": {"directions": [{"x": 0, "y": 0, "z": 1}, {"x": 0.6, "y": 0, "z": 0.8}],
                  "lightConfiguration": "directional"},
         "spheres": [{"border": border, "center": [0, 0], "radius": 50.0,
@@ -65,6 +66,7 @@ def test_current_schema(tmp_path):
     assert np.isnan(s.highlights_px[1]).all() and np.isnan(s.directions[1]).all()
     names = [n for n, _, _ in proj.images]
     assert names == ["a0.jpg", "a1.jpg", "a2.jpg"] and proj.images[2][2] is True
+    assert proj.hidden == ["a1.jpg"]
     assert np.allclose(proj.images[1][1], [0.6, 0, 0.8])
     # dome.directions runs out: image 2 takes the sphere mean
     assert np.allclose(proj.images[2][1], [0, 0.6, 0.8])
