@@ -124,20 +124,69 @@ class _Timer:
         return t
 
 
-def _drift(scan: StackScan, options: CalibrationOptions, spheres_hint=None) -> dict:
+def _drift(scan: StackScan, options: CalibrationOptions) -> dict:
+    """Measure drift (calibration.align) and decide whether to use it.
+
+    Shifts are used only for frames whose measurement is consistent (graph residual ≤ 0.5 px
+    and phase-correlation confidence ≥ 0.1); the others are reported and left at zero.
+    """
     from calibration import align
 
     res = align.measure_drift(iter(scan.gray))
     shifts = np.asarray(res.shifts_px, dtype=np.float64)
-    worst = float(np.max(np.hypot(shifts[:, 0], shifts[:, 1]))) if len(shifts) else 0.0
+    resid = np.asarray(res.residual_px, dtype=np.float64)
+    conf = np.asarray(res.confidence, dtype=np.float64)
+    reliable = (resid <= 0.5) & (conf >= 0.1)
+    reliable[0] = True
+    mag = np.hypot(shifts[:, 0], shifts[:, 1])
+    worst = float(np.max(mag[reliable])) if reliable.any() else 0.0
     apply = options.align != "off" and worst > options.drift_threshold_px
-    reason = (f"largest measured drift {worst:.2f} px "
+    used = np.where(reliable[:, None], shifts, 0.0) if apply else np.zeros_like(shifts)
+    n_bad = int((~reliable).sum())
+    reason = (f"largest reliable measured drift {worst:.2f} px "
               f"{'>' if apply else '≤'} threshold {options.drift_threshold_px:g} px")
+    if n_bad:
+        reason += (f"; {n_bad} frame(s) with an inconsistent measurement (residual > 0.5 px "
+                   f"or low confidence) left unshifted")
     return {"measured_drift_px": shifts.round(4).tolist(), "applied": bool(apply),
             "model": "translation" if apply else None, "reason": reason,
-            "warps": ([[[1.0, 0.0, -du], [0.0, 1.0, -dv]] for du, dv in shifts]
+            "reliable": reliable.tolist(),
+            "warps": ([[[1.0, 0.0, -du], [0.0, 1.0, -dv]] for du, dv in used]
                       if apply else None),
-            "_shifts": shifts}
+            "_shifts": used}
+
+
+def _sphere_shift(scan: StackScan, sph: Sphere, frame: int) -> np.ndarray:
+    """Shift (du, dv) of a sphere's rim in one frame against the stack median, by phase
+    correlation of gradient magnitudes of the crops (an independent check of the drift)."""
+    import cv2
+
+    box = crop_box(sph.center_px, sph.radius_px, scan.size_px, margin=1.3)
+    native = scan.crop_stack(box)
+    ref = np.median(native, axis=0).astype(np.float32)
+    img = native[frame].astype(np.float32)
+
+    def grad(a):
+        a = cv2.GaussianBlur(a, (0, 0), 1.5)
+        return np.hypot(cv2.Sobel(a, cv2.CV_32F, 1, 0), cv2.Sobel(a, cv2.CV_32F, 0, 1))
+
+    win = cv2.createHanningWindow((ref.shape[1], ref.shape[0]), cv2.CV_32F)
+    (du, dv), _resp = cv2.phaseCorrelate(grad(ref), grad(img), win)
+    return np.array([du, dv])
+
+
+def _verify_shifts(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
+                   threshold_px: float) -> tuple[np.ndarray, int]:
+    """Keep a frame's shift only when the spheres moved by it too (within 0.25 px + 10 %)."""
+    out = shifts.copy()
+    rejected = 0
+    mag = np.hypot(shifts[:, 0], shifts[:, 1])
+    for i in np.nonzero(mag > 0.5 * threshold_px)[0]:
+        seen = np.median([_sphere_shift(scan, s, int(i)) for s in spheres], axis=0)
+        if np.hypot(*(seen - shifts[i])) > 0.25 + 0.1 * mag[i]:
+            out[i] = 0.0
+            rejected += 1
+    return out, rejected
 
 
 def _saturated_everywhere(scan: StackScan, sph: Sphere) -> bool:
@@ -148,15 +197,18 @@ def _saturated_everywhere(scan: StackScan, sph: Sphere) -> bool:
     return bool(np.all(frac >= 0.5))
 
 
-def calibrate(mlic, options: CalibrationOptions | None = None, *,
+def calibrate(mlic, options: CalibrationOptions | None = None, *, out=None,
+              lp=None, space: str = "auto", report: bool = True,
               progress=None) -> CalibrationResult:
     """Find spheres and lights of an MLIC and build its light field.
 
     Parameters
     ----------
-    mlic : an ``MLIC`` (``frames``, ``native(i)``), an ``InputSet`` (``frame_paths``) or a
-        list of frame paths.
+    mlic : an input folder (path), an ``MLIC`` (``frames``, ``native(i)``), an ``InputSet``
+        (``frame_paths``) or a list of frame paths.
     options : CalibrationOptions
+    out : optional output folder: INTERFACES.md §3 files are written there atomically.
+    lp, space : for a folder, as :func:`rtiacq.core.inputs.find_input`.
     progress : optional callable ``(frame_index)`` called after each frame is decoded.
 
     Raises
@@ -167,6 +219,26 @@ def calibrate(mlic, options: CalibrationOptions | None = None, *,
         Frames of different sizes, a corrupt frame.
     """
     opt = options or CalibrationOptions()
+    input_folder = None
+    lp_used = None
+    if isinstance(mlic, (str, Path)):
+        from rtiacq.core.inputs import find_input
+
+        found = find_input(mlic, lp=lp, space=space)
+        input_folder = str(found.folder)
+        lp_used = None if found.lp_path is None else str(found.lp_path)
+        mlic = found
+    res = _calibrate(mlic, opt, progress=progress)
+    if out is not None:
+        from calibration.output import write_calibration
+
+        if input_folder is None:
+            input_folder = str(Path(res.frame_paths[0]).parent)
+        write_calibration(res, out, input_folder=input_folder, lp_path=lp_used, report=report)
+    return res
+
+
+def _calibrate(mlic, opt: CalibrationOptions, *, progress=None) -> CalibrationResult:
     steps: list[Step] = []
     notes: list[str] = []
     tick = _Timer()
@@ -213,6 +285,23 @@ def calibrate(mlic, options: CalibrationOptions | None = None, *,
         steps.append(Step("find_spheres", True, f"{len(spheres)} sphere(s) found from the "
                           f"highlight trails; rims fitted to sub-pixel on full-resolution "
                           f"crops", tick()))
+    if alignment.get("applied"):
+        shifts, rejected = _verify_shifts(scan, spheres, shifts, opt.drift_threshold_px)
+        if rejected:
+            alignment["reason"] += (f"; {rejected} shift(s) not confirmed by the spheres' "
+                                    f"rims were not applied")
+        if not np.any(shifts):
+            alignment["applied"] = False
+            alignment["model"] = None
+            alignment["warps"] = None
+        else:
+            alignment["warps"] = [[[1.0, 0.0, -du], [0.0, 1.0, -dv]] for du, dv in shifts]
+        for k, st in enumerate(steps):
+            if st.name == "registration":
+                steps[k] = Step("registration", alignment["applied"],
+                                ("highlights mapped to frame 1 by the measured shifts"
+                                 if alignment["applied"] else
+                                 "not applied: " + alignment["reason"]), 0.0)
     for s in spheres:
         if _saturated_everywhere(scan, s):
             raise CalibrationError(

@@ -1,0 +1,86 @@
+"""``rtiacq calibrate DIR``: find the spheres, measure the lights, write INTERFACES.md §3."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rtiacq.cli._common import Reporter, add_input_options, add_output_options
+from rtiacq.core.errors import InputError
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "calibrate", help="find the spheres, estimate the lights, write lights.lp",
+        description="Finds the reflective spheres, estimates the light of every frame and "
+        "writes lights.lp, calibration.json, lightfield.npz and report/ (INTERFACES.md §3).")
+    p.add_argument("dir", metavar="DIR", help="folder of frames (INTERFACES.md §1)")
+    p.add_argument("--out", default=None, help="output folder (default: DIR/calibrated)")
+    p.add_argument("--spheres", default="auto",
+                   help="auto (default), a SPHERES.json or a RelightLab .relight project")
+    p.add_argument("--sphere-type", choices=["black", "chrome"], default="black")
+    p.add_argument("--focal", type=float, default=None, metavar="MM")
+    p.add_argument("--sensor-width", type=float, default=None, metavar="MM")
+    p.add_argument("--light-model", choices=["auto", "directional", "near", "affine"],
+                   default="auto")
+    p.add_argument("--dome-radius", type=float, default=None, metavar="MM")
+    p.add_argument("--mm-per-px", type=float, default=None, metavar="F")
+    p.add_argument("--white", choices=["auto", "none", "patches"], default="none")
+    p.add_argument("--white-region", action="append", default=[], metavar="x,y,w,h")
+    p.add_argument("--white-frames", default=None, metavar="DIR")
+    p.add_argument("--dark", default=None, metavar="FRAME")
+    p.add_argument("--align", choices=["auto", "off", "translation", "affine"], default="auto")
+    p.add_argument("--lp", default=None, help="light file naming the frames (optional)")
+    p.add_argument("--write-stack", action="store_true",
+                   help="also write the corrected frames (not available yet)")
+    p.add_argument("--report", dest="report", action="store_true", default=True)
+    p.add_argument("--no-report", dest="report", action="store_false")
+    add_input_options(p)
+    add_output_options(p)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from calibration.entry import CalibrationOptions, calibrate
+    from calibration.given import read_spheres
+
+    rep = Reporter(args)
+    folder = Path(args.dir)
+    if not folder.is_dir():
+        raise InputError("input folder not found", path=folder)
+    out = Path(args.out) if args.out else folder / "calibrated"
+    if args.write_stack:
+        raise InputError("--write-stack is not available yet; run without it")
+    spheres = None
+    if args.spheres != "auto":
+        spheres = read_spheres(args.spheres)
+    opt = CalibrationOptions(spheres=spheres, sphere_kind=args.sphere_type,
+                             light_model=args.light_model, focal_mm=args.focal,
+                             sensor_width_mm=args.sensor_width,
+                             dome_radius_mm=args.dome_radius, mm_per_px=args.mm_per_px,
+                             align=args.align, white=args.white)
+    res = calibrate(folder, opt, out=out, lp=args.lp, space=args.input_space,
+                    report=args.report)
+    lit = sum(1 for d in res.lights.directions if d[0] == d[0])
+    rep.say(f"calibrated {len(res.frames)} frames {res.size_px[0]}x{res.size_px[1]} "
+            f"→ {out}")
+    for s in res.spheres:
+        rep.say(f"  sphere {s.id}: centre ({s.center_px[0]:.2f}, {s.center_px[1]:.2f}) px, "
+                f"radius {s.radius_px:.2f} px, rim fit RMS {s.fit_rms_px:.2f} px ({s.source})")
+    rep.say(f"  lights: {lit} of {len(res.frames)} frames"
+            + (f"; no light for {', '.join(res.no_light)}" if res.no_light else ""))
+    rep.say(f"  model: {res.model.chosen} — {res.model.reason}")
+    for st in res.steps:
+        rep.detail(f"  {'done' if st.done else 'skip'} {st.name}: {st.reason} "
+                   f"({st.seconds:.2f} s)")
+    if not rep.verbose:
+        rep.say("  steps: " + ", ".join(f"{st.name}{'' if st.done else ' (skipped)'}"
+                                        for st in res.steps))
+    rep.emit_json({"out": str(out), "frames": len(res.frames),
+                   "spheres": [{"id": s.id, "center_px": s.center_px, "radius_px": s.radius_px}
+                               for s in res.spheres],
+                   "light_model": {"chosen": res.model.chosen, "reason": res.model.reason},
+                   "no_light": res.no_light,
+                   "steps": [{"name": st.name, "done": st.done, "reason": st.reason}
+                             for st in res.steps]})
+    return 0
