@@ -241,6 +241,12 @@ def find_input(dir: str | os.PathLike, *, lp: str | os.PathLike | None = None,
             raise _odd_sizes_error(folder, sizes, counts.most_common(1)[0][0])
     if calibration is not None and verify_checksums:
         _verify_checksums(calibration, frames, root / "calibration.json")
+    no_light = (calibration or {}).get("no_light") or []
+    if no_light:
+        names = ", ".join(str(n) for n in no_light[:6]) + (" …" if len(no_light) > 6 else "")
+        warnings.warn(f"{root / 'calibration.json'}: skipping {len(no_light)} frame(s) with no "
+                      f"light (every sphere in shadow): {names}", RtiacqWarning, stacklevel=2)
+        notes.append(f"skipped {len(no_light)} frame(s) without a light: {names}")
     if ignored:
         notes.append(f"ignored {len(ignored)} image(s): "
                      f"{', '.join(p.name for p in ignored[:6])}"

@@ -140,6 +140,14 @@ def test_calibration_folder_supplies_lights_and_lightfield(tmp_path):
          "stack": {"written": False}}))
     s = find_input(cal)
     assert s.lp_path == cal / "lights.lp" and s.lightfield_path == cal / "lightfield.npz"
+    # frames calibration found no light for are skipped with a warning
+    _img(src / "image9.jpg")
+    (cal / "calibration.json").write_text(json.dumps(
+        {"format_version": "1.0", "input": {"folder": "../shots", "frames": []},
+         "stack": {"written": False}, "no_light": ["image9.jpg"]}))
+    with pytest.warns(RtiacqWarning, match="skipping 1 frame"):
+        s9 = find_input(cal)
+    assert "image9.jpg" not in s9.names and len(s9.frame_paths) == 3
     assert np.allclose(s.directions, d2, atol=1e-6) and s.calibration is not None
     # a changed frame is detected through the checksums
     import hashlib
