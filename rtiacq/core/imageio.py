@@ -19,6 +19,7 @@ import numpy as np
 from rtiacq.core.atomic import atomic_path
 from rtiacq.core.colour import linear_to_srgb, srgb_to_linear
 from rtiacq.core.errors import InputError
+from rtiacq.core.imagefacts import has_srgb_profile
 
 #: Extensions read through OpenCV.
 RASTER_EXTENSIONS = frozenset({".jpg", ".jpeg", ".png", ".tif", ".tiff"})
@@ -108,7 +109,7 @@ def read_image(path: str | os.PathLike, *, space: str = "auto",
     elif space != "auto":
         encoding = space
     else:
-        encoding = "srgb" if _has_srgb_profile(p) else "linear"
+        encoding = "srgb" if has_srgb_profile(p) else "linear"
     return Decoded(pixels, encoding, str(p))
 
 
@@ -185,37 +186,6 @@ def _check_png_complete(p: Path, data: bytes) -> None:
         raise InputError("truncated PNG (no IEND chunk); re-copy the file", path=p)
 
 
-def _has_srgb_profile(p: Path) -> bool:
-    """True when a PNG/TIFF carries an sRGB ICC profile (or a PNG sRGB chunk)."""
-    icc = None
-    ext = p.suffix.lower()
-    if ext in (".tif", ".tiff"):
-        import tifffile
-
-        try:
-            with tifffile.TiffFile(p) as tf:
-                tag = tf.pages[0].tags.get("InterColorProfile")
-                icc = None if tag is None else bytes(tag.value)
-        except Exception:
-            icc = None
-    else:
-        from PIL import Image
-
-        try:
-            with Image.open(p) as im:
-                if "srgb" in im.info:
-                    return True
-                icc = im.info.get("icc_profile")
-        except Exception:
-            icc = None
-    return bool(icc) and _icc_is_srgb(icc)
-
-
-def _icc_is_srgb(icc: bytes) -> bool:
-    # the description ('desc' ASCII or 'mluc' UTF-16BE) names sRGB in every common sRGB profile
-    return b"sRGB" in icc or "sRGB".encode("utf-16-be") in icc
-
-
 def encoding_of(path: str | os.PathLike, *, space: str = "auto") -> str:
     """The encoding :func:`read_image` gives a file, from its header (no full decode)."""
     p = Path(path)
@@ -243,7 +213,7 @@ def encoding_of(path: str | os.PathLike, *, space: str = "auto") -> str:
         return "srgb"
     if space != "auto":
         return space
-    return "srgb" if _has_srgb_profile(p) else "linear"
+    return "srgb" if has_srgb_profile(p) else "linear"
 
 
 def image_size(path: str | os.PathLike) -> tuple[int, int]:

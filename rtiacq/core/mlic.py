@@ -18,6 +18,7 @@ import numpy as np
 
 from rtiacq.core.errors import InputError
 from rtiacq.core.framecache import FrameStore
+from rtiacq.core.imagefacts import exposure_s
 from rtiacq.core.imageio import read_image, to_float
 from rtiacq.core.lightfield import LightField, read_lightfield
 
@@ -34,18 +35,6 @@ class Frame:
     direction: np.ndarray | None
     band: str = "white"
     exposure_s: float | None = None
-
-
-def _exposure_s(path: Path) -> float | None:
-    try:
-        from PIL import Image
-
-        with Image.open(path) as im:
-            exif = im.getexif()
-            v = exif.get_ifd(0x8769).get(33434) or exif.get(33434)
-        return float(v) if v else None
-    except Exception:
-        return None
 
 
 class MLIC:
@@ -158,7 +147,7 @@ class MLIC:
             raise
         dirs = found.directions
         frames = [Frame(p.name, str(p), None if dirs is None else dirs[i], band or "white",
-                        _exposure_s(p))
+                        exposure_s(p))
                   for i, p in enumerate(paths)]
         lf = None
         if found.lightfield_path is not None:

@@ -199,18 +199,3 @@ def test_raw_stack_is_linear_16bit_with_one_white_balance(tmp_path, shared_data)
     r0, r1 = m.native(0)[..., 0].astype(float), wb.native(0)[..., 0].astype(float)
     assert r1.mean() > 1.5 * r0.mean()  # the given balance is applied
 
-
-def test_exposure_from_exif(tmp_path):
-    from PIL import Image
-
-    from rtiacq.core.mlic import _exposure_s
-
-    im = Image.fromarray(np.zeros((8, 8, 3), np.uint8))
-    exif = Image.Exif()
-    exif.get_ifd(0x8769)[33434] = 0.004
-    p = tmp_path / "e.jpg"
-    im.save(p, exif=exif)
-    assert _exposure_s(p) == pytest.approx(0.004)
-    q = tmp_path / "n.png"
-    im.save(q)
-    assert _exposure_s(q) is None
