@@ -34,6 +34,9 @@ def require_finite(model: Model, fmt: str) -> None:
     """NaN or inf coefficients cannot be quantised."""
     for name in ("coeffs", "chroma", "basis", "mean"):
         a = getattr(model, name)
-        if a is not None and not np.all(np.isfinite(a)):
+        if a is None:
+            continue
+        step = max(1, int(2**24 // max(1, a[0].size)))  # row bands: no full-size temporaries
+        if not all(np.isfinite(a[i:i + step]).all() for i in range(0, len(a), step)):
             raise ExportError(f"the model's {name} contain NaN or inf values; {fmt} export "
                               "needs finite coefficients (refit the model)")

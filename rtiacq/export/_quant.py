@@ -13,6 +13,13 @@ from __future__ import annotations
 import numpy as np
 
 
+def row_bands(height: int, values_per_row: int, *, budget_mb: float = 64.0):
+    """Row slices of at most ``budget_mb`` of float64 values (``values_per_row`` per row)."""
+    step = max(1, int(budget_mb * 2**20 / (8.0 * max(1, values_per_row))))
+    for v0 in range(0, height, step):
+        yield slice(v0, min(height, v0 + step))
+
+
 def value_range(values: np.ndarray, *, quantile: float = 1.0, axis: int = -1) -> tuple[np.ndarray, np.ndarray]:
     """Per-plane (lo, hi) of ``values`` along all axes except ``axis``.
 

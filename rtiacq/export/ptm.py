@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from rtiacq.core.atomic import atomic_path
-from rtiacq.core.errors import FormatError, RtiacqWarning
+from rtiacq.core.errors import ExportError, FormatError, RtiacqWarning
 from rtiacq.export import _checks
 from rtiacq.export._planes import decode_plane, encode_plane
-from rtiacq.export._quant import dequantise_ptm, ptm_scale_bias, quantise_ptm, value_range
+from rtiacq.export._quant import dequantise_ptm, ptm_scale_bias, quantise_ptm, row_bands
 from rtiacq.fit.base import Model
 from rtiacq.fit.basis import PTM_TO_RELIGHT_INDEX, RELIGHT_TO_PTM_INDEX
 
@@ -209,14 +209,23 @@ def model_to_ptm(model: Model, *, lrgb_jpeg: bool = False) -> PtmFile:
     _checks.require_srgb(model, ".ptm")
     _checks.require_finite(model, ".ptm")
     if model.n_terms != 6:
-        raise FormatError(f"a .ptm holds 6 PTM terms, the model has {model.n_terms}; refit "
+        raise ExportError(f"a .ptm holds 6 PTM terms, the model has {model.n_terms}; refit "
                           "with --model ptm")
     W, H = model.size_px
-    a = model.coeffs.astype(np.float64)[:, :, list(PTM_TO_RELIGHT_INDEX), :] * 255.0  # (H,W,6,C)
-    a = a.transpose(0, 1, 3, 2)  # (H, W, C, 6) file order
-    lo, hi = value_range(a.reshape(-1, 6), axis=-1)
-    scale, bias = ptm_scale_bias(lo, hi)
-    b = quantise_ptm(a, scale, bias)
+    order = list(PTM_TO_RELIGHT_INDEX)
+
+    def file_order(r: slice) -> np.ndarray:  # (h, W, C, 6) on the 0–255 scale
+        return np.asarray(model.coeffs[r], np.float64)[:, :, order, :].transpose(0, 1, 3, 2) * 255.0
+
+    bands = list(row_bands(H, W * 6 * model.coeffs.shape[3]))
+    lo, hi = np.full(6, np.inf), np.full(6, -np.inf)
+    for r in bands:
+        a = file_order(r).reshape(-1, 6)
+        lo, hi = np.minimum(lo, a.min(axis=0)), np.maximum(hi, a.max(axis=0))
+    scale, bias = ptm_scale_bias(lo, np.maximum(hi, lo + 1e-6))
+    b = np.empty((H, W, model.coeffs.shape[3], 6), dtype=np.uint8)
+    for r in bands:
+        b[r] = quantise_ptm(file_order(r), scale, bias)
     if model.model == "lptm":
         rgb = np.clip(np.rint(model.chroma.astype(np.float64) * 255.0), 0, 255).astype(np.uint8)
         fmt = "PTM_FORMAT_JPEG_LRGB" if lrgb_jpeg else "PTM_FORMAT_LRGB"

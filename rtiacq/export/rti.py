@@ -18,7 +18,7 @@ import numpy as np
 from rtiacq.core.atomic import atomic_path
 from rtiacq.core.errors import FormatError
 from rtiacq.export import _checks
-from rtiacq.export._quant import dequantise_rti, quantise_rti, value_range
+from rtiacq.export._quant import dequantise_rti, quantise_rti, row_bands
 from rtiacq.fit.base import Model
 from rtiacq.fit.basis import HSH_CLAMP_RTIVIEWER
 
@@ -114,12 +114,23 @@ def encode_rti(model: Model) -> bytes:
     _checks.require_finite(model, ".rti")
     W, H = model.size_px
     T = model.n_terms
-    c = model.coeffs.astype(np.float64).transpose(0, 1, 3, 2)  # (H, W, 3, T)
-    lo, hi = value_range(c.reshape(-1, T), axis=-1)
+    bands = list(row_bands(H, W * 3 * T))
+
+    def terms_last(r: slice) -> np.ndarray:  # (h, W, 3, T)
+        return np.asarray(model.coeffs[r], np.float64).transpose(0, 1, 3, 2)
+
+    lo, hi = np.full(T, np.inf), np.full(T, -np.inf)
+    for r in bands:
+        v = terms_last(r).reshape(-1, T)
+        lo, hi = np.minimum(lo, v.min(axis=0)), np.maximum(hi, v.max(axis=0))
+    hi = np.maximum(hi, lo + 1e-6)
     # the header stores float32: quantise with the values the reader will see
     lo32 = lo.astype("<f4")
     sc32 = (hi - lo).astype("<f4")
-    b, _, _ = quantise_rti(c, lo32.astype(np.float64), lo32.astype(np.float64) + sc32.astype(np.float64))
+    lo64, sc64 = lo32.astype(np.float64), sc32.astype(np.float64)
+    b = np.empty((H, W, 3, T), dtype=np.uint8)
+    for r in bands:
+        b[r] = quantise_rti(terms_last(r), lo64, lo64 + sc64)[0]
     head = f"#HSH1.2\n3\n{W} {H} 3\n{T} 2 1\n".encode("ascii")
     return head + sc32.tobytes() + lo32.tobytes() + np.ascontiguousarray(b).tobytes()
 

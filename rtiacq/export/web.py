@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +25,7 @@ from rtiacq.core.atomic import atomic_dir
 from rtiacq.core.errors import ExportError, FormatError
 from rtiacq.export import _checks
 from rtiacq.export._planes import PLANE_FORMATS, read_plane, write_plane
-from rtiacq.export._quant import dequantise_web, quantise_web, value_range
+from rtiacq.export._quant import dequantise_web, quantise_web, row_bands, value_range
 from rtiacq.export._webbasis import decode_basis, encode_basis, mycc_to_mrgb
 from rtiacq.export.deepzoom import read_dzi, write_dzi
 from rtiacq.fit.base import Model
@@ -48,30 +49,32 @@ MATERIAL_KEYS = {"rgb": ["scale", "bias"], "lrgb": ["scale", "bias"],
 # ------------------------------------------------------------------------------------ writing
 
 
-def _planes_and_doc(model: Model) -> tuple[np.ndarray, dict[str, Any]]:
-    """Float planes (H, W, P) on the 0–1 scale and the type-specific JSON fields."""
-    H = model.size_px[1]
-    W = model.size_px[0]
-    c = model.coeffs.astype(np.float64)
+def _row_bands(H: int, W: int, P: int):
+    """Row slices whose float64 (h, W, P) planes stay within 64 MiB."""
+    return row_bands(H, W * P)
+
+
+def _planes_and_doc(model: Model) -> tuple[Callable[[slice], np.ndarray], int, dict[str, Any]]:
+    """A function giving the float planes (h, W, P) of a row slice (0–1 scale), P, and the
+    type-specific JSON fields."""
+    c = model.coeffs
     doc: dict[str, Any] = {}
-    if model.model == "ptm":
-        if model.n_terms not in (3, 6):
+    if model.model in ("ptm", "hsh"):
+        if model.model == "ptm" and model.n_terms not in (3, 6):
             raise ExportError(f"a web ptm holds 3 or 6 terms, the model has {model.n_terms}")
-        doc.update(type="ptm", colorspace="rgb")
-        return c.reshape(H, W, -1), doc
-    if model.model == "hsh":
-        doc.update(type="hsh", colorspace="rgb")
-        return c.reshape(H, W, -1), doc
+        doc.update(type=model.model, colorspace="rgb")
+        return (lambda r: np.asarray(c[r], np.float64).reshape(r.stop - r.start, c.shape[1], -1),
+                c.shape[2] * 3, doc)
     if model.model == "lptm":
         doc.update(type="ptm", colorspace="lrgb")
-        lum = c[..., 0]
-        if lum.shape[-1] % 3:
-            raise ExportError(f"a web lrgb ptm holds 3 or 6 luminance terms, not {lum.shape[-1]}")
-        return np.concatenate([model.chroma.astype(np.float64), lum], axis=-1), doc
+        if c.shape[2] % 3:
+            raise ExportError(f"a web lrgb ptm holds 3 or 6 luminance terms, not {c.shape[2]}")
+        return (lambda r: np.concatenate([np.asarray(model.chroma[r], np.float64),
+                                          np.asarray(c[r, :, :, 0], np.float64)], axis=-1),
+                3 + c.shape[2], doc)
     # rbf, bilinear: pad the PCA planes to a multiple of 3 (a JPEG holds three)
     M = c.shape[2]
     pad = (-M) % 3
-    planes = np.concatenate([c[..., 0], np.zeros((H, W, pad))], axis=-1)
     basis = np.concatenate([model.basis, np.zeros((pad,) + model.basis.shape[1:])], axis=0)
     if model.model == "rbf":
         if model.lights.shape[0] != basis.shape[1]:
@@ -89,7 +92,27 @@ def _planes_and_doc(model: Model) -> tuple[np.ndarray, dict[str, Any]]:
     flat, ranges = encode_basis(model.mean, basis)
     doc["basis"] = flat
     doc["_range"] = ranges
-    return planes, doc
+
+    def planes(r: slice) -> np.ndarray:
+        v = np.asarray(c[r, :, :, 0], np.float64)
+        return np.concatenate([v, np.zeros(v.shape[:2] + (pad,))], axis=-1)
+
+    return planes, M + pad, doc
+
+
+def _plane_range(planes: Callable[[slice], np.ndarray], H: int, W: int, P: int,
+                 quantile: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per-plane (lo, hi): exact min/max over all rows, or the quantiles of a row sample of at
+    most ~2 million pixels (Relight also takes its quantiles from a pixel sample)."""
+    if quantile >= 1.0:
+        lo, hi = np.full(P, np.inf), np.full(P, -np.inf)
+        for r in _row_bands(H, W, P):
+            v = planes(r).reshape(-1, P)
+            lo, hi = np.minimum(lo, v.min(axis=0)), np.maximum(hi, v.max(axis=0))
+        return lo, np.maximum(hi, lo + 1e-6)
+    stride = max(1, math.ceil(H * W / 2e6))
+    rows = [planes(slice(y, y + 1)) for y in range(0, H, stride)]
+    return value_range(np.concatenate(rows, axis=0), quantile=quantile)
 
 
 def _ordered_doc(model: Model, fields: dict[str, Any], *, fmt: str, quality: int,
@@ -136,19 +159,19 @@ def encode_web(model: Model, *, range_quantile: float = 0.995,
     _checks.require_finite(model, "web")
     if fmt not in PLANE_FORMATS:
         raise ExportError(f"plane format {fmt!r}: choose one of {', '.join(PLANE_FORMATS)}")
-    values, fields = _planes_and_doc(model)
-    lo, hi = value_range(values, quantile=range_quantile)
+    planes, P, fields = _planes_and_doc(model)
+    W, H = model.size_px
+    lo, hi = _plane_range(planes, H, W, P, range_quantile)
     if fields["colorspace"] == "lrgb":  # base colour: raw bytes, scale 1, bias 0 (Relight)
         lo[:3], hi[:3] = 0.0, 1.0
     # quantise with the scale/bias exactly as printed in the JSON
     scale = np.array([float(f"{s:.9g}") for s in (hi - lo)])
     bias = np.array([float(f"{b:.9g}") for b in (-lo / (hi - lo))])
     lo_r = -bias * scale
-    b, _, _ = quantise_web(values, lo_r, lo_r + scale)
+    b = np.zeros((H, W, P + (-P) % 3), dtype=np.uint8)
+    for r in _row_bands(H, W, P):
+        b[r, :, :P] = quantise_web(planes(r), lo_r, lo_r + scale)[0]
     doc = _ordered_doc(model, fields, fmt=fmt, quality=quality, scale=scale, bias=bias)
-    pad = (-b.shape[-1]) % 3
-    if pad:
-        b = np.concatenate([b, np.zeros(b.shape[:2] + (pad,), np.uint8)], axis=-1)
     return doc, b
 
 
