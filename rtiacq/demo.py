@@ -34,6 +34,7 @@ class DemoContext:
     scene_dir: Path | None = None
     truth: dict[str, Any] | None = None
     calibration_dir: Path | None = None
+    test_dir: Path | None = None
     models: dict[str, Path] = field(default_factory=dict)
 
 

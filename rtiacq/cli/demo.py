@@ -28,12 +28,12 @@ def run(args: argparse.Namespace) -> int:
     rep = Reporter(args)
     size = min(args.size, 256) if args.quick else args.size
     rep.say(f"rtiacq demo: writing to {args.out}")
-    header = f"{'step':<12} {'time':>8}  {'result':<60} error vs truth"
+    header = f"{'step':<12} {'time':>8}  {'result':<64} error vs truth"
     rep.say(header)
     rep.say("-" * len(header))
 
     def show(row):
-        rep.say(f"{row.step:<12} {row.seconds:7.2f}s  {row.result:<60} {row.error}")
+        rep.say(f"{row.step:<12} {row.seconds:7.2f}s  {row.result:<64} {row.error}")
 
     rows = run_demo(args.out, size_px=size, quick=args.quick, on_row=show)
     rep.emit_json({"out": str(args.out), "rows": [r.__dict__ for r in rows]})
