@@ -38,7 +38,7 @@ def _transformed(X: np.ndarray, T: np.ndarray | None, ops: np.ndarray | None,
 
 
 def fit_pca(stack: Stack, lights: FitLights, *, planes: int, fit_space: str,
-            resample: np.ndarray | None = None, resample_fn=None, n_samples: int = 150_000,
+            resample: np.ndarray | None = None, resample_fn=None, n_samples: int = 100_000,
             seed: int = 0, sink: CoeffSink | None = None, budget_mb: float = 256.0):
     """PCA fit. Returns ``(coeffs (H, W, M, 1), basis (M, D, 3), mean (D, 3), residual_rms,
     clip counter)``.
@@ -61,6 +61,7 @@ def fit_pca(stack: Stack, lights: FitLights, *, planes: int, fit_space: str,
     rng = np.random.default_rng(seed)
     s1 = np.zeros(3 * D)
     s2 = np.zeros((3 * D, 3 * D))
+    shift = None          # provisional mean: products in float32 stay well conditioned
     count = 0
     counter = ClipCounter()
     for v0, v1, X in prepared_bands(stack, lights, fit_space=fit_space, rows=rows,
@@ -69,20 +70,24 @@ def fit_pca(stack: Stack, lights: FitLights, *, planes: int, fit_space: str,
         if sel.size == 0:
             continue
         if ops is not None:
-            vec = _transformed(X, None, ops, lights, v0)[sel].astype(np.float64)
+            vec = _transformed(X, None, ops, lights, v0)[sel]
         else:
-            xs = np.moveaxis(X.reshape(n, -1, 3)[:, sel], 1, 0).astype(np.float64)  # (S, N, 3)
+            xs = np.ascontiguousarray(np.moveaxis(X.reshape(n, -1, 3)[:, sel], 1, 0))
             if resample is not None:
-                xs = np.moveaxis((resample @ np.moveaxis(xs, 0, 1).reshape(n, -1))
-                                 .reshape(D, len(sel), 3), 0, 1)
-            vec = xs.reshape(len(sel), -1)
-        s1 += vec.sum(axis=0)
-        s2 += vec.T @ vec
+                xs = np.moveaxis((resample.astype(np.float32) @ np.moveaxis(xs, 0, 1)
+                                  .reshape(n, -1)).reshape(D, len(sel), 3), 0, 1)
+            vec = np.ascontiguousarray(xs).reshape(len(sel), -1)
+        if shift is None:
+            shift = vec.mean(axis=0).astype(np.float32)
+        c = (vec - shift).astype(np.float32)
+        s1 += c.sum(axis=0, dtype=np.float64)
+        s2 += (c.T @ c).astype(np.float64)
         count += len(sel)
     if count < 2:
         raise FitError("too few pixels to fit a PCA basis")
-    mu = s1 / count
-    cov = s2 / count - np.outer(mu, mu)
+    mc = s1 / count
+    mu = shift.astype(np.float64) + mc
+    cov = s2 / count - np.outer(mc, mc)
     evals, evecs = np.linalg.eigh(cov)
     order = np.argsort(evals)[::-1][:planes]
     E = evecs[:, order].T                                             # (M, 3D), unit rows
