@@ -171,3 +171,29 @@ def test_jpeg_prediction_inversion_and_rgb_layout(tmp_path):
     assert f.coeff_bytes.shape == (h, w, 3, 6)
     assert f.coeff_bytes[3, 4, 1, 2] == 10 * (6 + 2) + 5  # green, a2
     assert read_ptm(p).model == "ptm"
+
+
+def test_lrgb_version_1_1_interleaved_layout(tmp_path):
+    """PTM_1.1 LRGB stores one block of 9 bytes per pixel (a0…a5 R G B), rows bottom-up."""
+    m = make("lptm", size=(12, 7))
+    f = read_ptm_file(write_ptm(tmp_path / "v12.ptm", m))
+    body = np.concatenate([f.coeff_bytes[:, :, 0, :], f.rgb_bytes], axis=-1)[::-1].tobytes()
+    head = ("PTM_1.1\nPTM_FORMAT_LRGB\n12\n7\n" + " ".join(f"{s:.9g}" for s in f.scale) + "\n"
+            + " ".join(str(b) for b in f.bias) + "\n").encode()
+    (tmp_path / "v11.ptm").write_bytes(head + body)
+    g = read_ptm_file(tmp_path / "v11.ptm")
+    np.testing.assert_array_equal(g.coeff_bytes, f.coeff_bytes)
+    np.testing.assert_array_equal(g.rgb_bytes, f.rgb_bytes)
+
+
+def test_convert_relight_lptm_web_to_ptm(shared_data, tmp_path):
+    """relight-test/lptm (web, lrgb) → .ptm → read: the same renders (Relight's raw-byte base
+    colour is kept as the PTM's RGB bytes)."""
+    from rtiacq.export import read_model
+
+    web = read_model(shared_data / "relight-outputs" / "relight-test" / "lptm")
+    back = read_ptm(write_ptm(tmp_path / "c.ptm", web))
+    for light in ([0, 0, 1.0], [0.6, -0.3, 0.742]):
+        a = np.clip(render(web, np.array(light)), 0, 1)
+        b = np.clip(render(back, np.array(light)), 0, 1)
+        assert 10 * np.log10(1 / np.mean((a - b) ** 2)) > 45.0
