@@ -43,7 +43,8 @@ RELIGHT_KEYS = {
                  "nplanes", "quality", "basis", "materials"],
 }
 MATERIAL_KEYS = {"rgb": ["scale", "bias"], "lrgb": ["scale", "bias"],
-                 "mrgb": ["range", "scale", "bias"], "mycc": ["range", "scale", "bias"]}
+                 "mrgb": ["range", "scale", "bias"], "mycc": ["range", "scale", "bias"],
+                 "ycc": ["scale", "bias"]}
 
 
 # ------------------------------------------------------------------------------------ writing
@@ -268,6 +269,24 @@ def _load_planes(folder: Path, n_jpegs: int, fmt: str, size: tuple[int, int]) ->
     return np.concatenate(stack, axis=-1)
 
 
+def _ycc_to_rgb_terms(v: np.ndarray, typ: str, T: int) -> np.ndarray:
+    """Relight's ``ycc`` (yptm/yhsh, FORMATS.md §4.4) as the equivalent rgb terms (exact).
+
+    Y of term j is plane 3j; Cb, Cr are planes 1 and 2 (constant in the light):
+    R = Y + 1.402(Cr − ½), G = Y − 0.344136(Cb − ½) − 0.714136(Cr − ½), B = Y + 1.772(Cb − ½).
+    The constant parts go into term 0, whose basis value is 1 (ptm) or 1/√(2π) (hsh).
+    """
+    H, W = v.shape[:2]
+    y = np.zeros((H, W, T), np.float64)
+    y[..., : len(range(0, v.shape[-1], 3))] = v[..., 0::3]
+    cb, cr = v[..., 1].astype(np.float64) - 0.5, v[..., 2].astype(np.float64) - 0.5
+    offs = np.stack([1.402 * cr, -0.344136 * cb - 0.714136 * cr, 1.772 * cb], axis=-1)
+    w0 = 1.0 if typ == "ptm" else 1.0 / math.sqrt(2 * math.pi)
+    out = np.repeat(y[..., None], 3, axis=-1)
+    out[:, :, 0, :] += offs / w0
+    return out.astype(np.float32)
+
+
 def _load_basis(doc: dict[str, Any], info: Path, n_dims: int, n_planes: int) -> np.ndarray:
     need = (n_planes + 1) * n_dims * 3
     if "basis" in doc:
@@ -340,14 +359,18 @@ def read_web(path: str | Path) -> Model:
                      chroma=raw[..., :3].astype(np.float32) / 255.0, **common)
     v = dequantise_web(raw, scale, bias)
     if typ in ("ptm", "hsh"):
-        if cs != "rgb":
+        if cs not in ("rgb", "ycc"):
             raise FormatError(f"{typ} with colour space {cs} is not supported", path=info)
-        T = P // 3
+        T = math.ceil(P / 3)
         params.update(terms=T)
         if typ == "hsh":
             params["theta_clamp_rad"] = HSH_CLAMP_OPENLIME
-        return Model(model=typ, params=params, coeffs=np.ascontiguousarray(v.reshape(H, W, T, 3)),
-                     **common)
+        if cs == "ycc":
+            coeffs = _ycc_to_rgb_terms(v, typ, T)
+            params.update(colorspace="rgb", stored_colorspace="ycc")
+        else:
+            coeffs = v.reshape(H, W, T, 3)
+        return Model(model=typ, params=params, coeffs=np.ascontiguousarray(coeffs), **common)
     # rbf / bilinear
     if typ == "rbf":
         D = len(lights)

@@ -253,3 +253,28 @@ def test_failed_write_leaves_old_folder_untouched(tmp_path, monkeypatch):
     assert sorted(p.name for p in target.iterdir()) == before
     assert json.loads((target / "info.json").read_text())["type"] == "hsh"
     assert [p.name for p in tmp_path.iterdir()] == ["w"]  # no temporary sibling left
+
+
+def test_relight_ycc_colorspace(tmp_path):
+    """Relight's ``ycc`` (yhsh): Y per term in plane 3j, Cb/Cr in planes 1, 2 (FORMATS §4.4)."""
+    from rtiacq.export._planes import write_plane
+    from rtiacq.fit.basis import hsh_basis
+
+    rng = np.random.default_rng(5)
+    H, W, T = 6, 8, 9
+    b = rng.integers(0, 256, (H, W, 3 * T)).astype(np.uint8)
+    b[..., 4::3] = 0
+    b[..., 5::3] = 0
+    for j in range(T):
+        write_plane(tmp_path / f"plane_{j}.png", b[..., 3 * j:3 * j + 3], "png")
+    doc = {"width": W, "height": H, "format": "png", "type": "hsh", "colorspace": "ycc",
+           "nplanes": 3 * T, "materials": [{"scale": [1.0] * 27, "bias": [0.0] * 27}]}
+    (tmp_path / "info.json").write_text(json.dumps(doc))
+    m = read_web(tmp_path)
+    light = np.array([0.3, -0.4, 0.866])
+    w = hsh_basis(light, 9, theta_clamp_rad=0.15)
+    v = b / 255.0
+    Y = v[..., 0::3] @ w
+    cb, cr = v[..., 1] - 0.5, v[..., 2] - 0.5
+    expect = np.stack([Y + 1.402 * cr, Y - 0.344136 * cb - 0.714136 * cr, Y + 1.772 * cb], -1)
+    np.testing.assert_allclose(render(m, light), expect, atol=3e-4)  # float32 renders
