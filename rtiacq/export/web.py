@@ -196,6 +196,11 @@ def write_web(folder: str | Path, model: Model, *, quality: int = 95, plane_form
     doc, b = encode_web(model, range_quantile=range_quantile, quality=quality, fmt=plane_format)
     ycbcr = doc["colorspace"] == "rgb"
     out = Path(folder)
+    if out.exists() and (not out.is_dir() or (any(out.iterdir())
+                                               and not (out / "info.json").is_file())):
+        # the folder is replaced as a whole: never wipe something that is not a web export
+        raise ExportError(f"{out} exists and is not a web RTI folder; choose another --out "
+                          "(an existing web folder is replaced)", path=out)
     with atomic_dir(out) as tmp:
         for j in range(b.shape[-1] // 3):
             rgb = np.ascontiguousarray(b[..., 3 * j:3 * j + 3])

@@ -278,3 +278,15 @@ def test_relight_ycc_colorspace(tmp_path):
     cb, cr = v[..., 1] - 0.5, v[..., 2] - 0.5
     expect = np.stack([Y + 1.402 * cr, Y - 0.344136 * cb - 0.714136 * cr, Y + 1.772 * cb], -1)
     np.testing.assert_allclose(render(m, light), expect, atol=3e-4)  # float32 renders
+
+
+def test_never_replaces_a_folder_that_is_not_a_web_export(tmp_path):
+    keep = tmp_path / "photos"
+    keep.mkdir()
+    (keep / "img.jpg").write_bytes(b"precious")
+    with pytest.raises(ExportError, match="not a web RTI folder"):
+        write_web(keep, make("ptm"))
+    assert (keep / "img.jpg").read_bytes() == b"precious"
+    write_web(tmp_path / "w", make("ptm"))
+    write_web(tmp_path / "w", make("hsh"))  # an earlier export is replaced
+    assert json.loads((tmp_path / "w" / "info.json").read_text())["type"] == "hsh"
