@@ -199,7 +199,7 @@ def write_web(folder: str | Path, model: Model, *, quality: int = 95, plane_form
     if out.exists() and (not out.is_dir() or (any(out.iterdir())
                                                and not (out / "info.json").is_file())):
         # the folder is replaced as a whole: never wipe something that is not a web export
-        raise ExportError(f"{out} exists and is not a web RTI folder; choose another --out "
+        raise ExportError("exists and is not a web RTI folder; choose another --out "
                           "(an existing web folder is replaced)", path=out)
     with atomic_dir(out) as tmp:
         for j in range(b.shape[-1] // 3):
