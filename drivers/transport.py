@@ -178,16 +178,17 @@ class Transport:
     def read_until(self, terminator: bytes, timeout_s: float, *, what: str = "reply",
                    max_bytes: int = 4096) -> bytes:
         """Bytes up to and including ``terminator``, or :class:`DeviceTimeout`."""
-        clock = self.clock
-        deadline = clock.now() + timeout_s
-        buf = bytearray()
-        while not buf.endswith(terminator) and len(buf) < max_bytes:
-            left = deadline - clock.now()
-            if left <= 0:
-                raise DeviceTimeout(f"no complete {what} within {timeout_s:g} s "
-                                    f"(got {bytes(buf)!r})", device=self.device, port=self.url)
-            buf += self.read(1, left)
-        return bytes(buf)
+        with self.lock:
+            try:
+                self.port.timeout = max(0.0, timeout_s)
+                data = self.port.read_until(terminator, max_bytes)
+            except (serial.SerialException, OSError) as exc:
+                raise self._lost(exc) from None
+            self._record_in(data)
+        if not data.endswith(terminator):
+            raise DeviceTimeout(f"no complete {what} within {timeout_s:g} s "
+                                f"(got {data!r})", device=self.device, port=self.url)
+        return data
 
     def listen(self, *, min_s: float, quiet_s: float, max_s: float) -> bytes:
         """Collect bytes for at least ``min_s``, then until ``quiet_s`` of silence, ≤ ``max_s``."""

@@ -101,21 +101,61 @@ class Serial(SerialBase):
 
     def read(self, size: int = 1) -> bytes:
         self._check()
-        timeout = self._timeout
-        deadline = INF if timeout is None else self.clock.now() + timeout
+        deadline = INF if self._timeout is None else self.clock.now() + self._timeout
         buf = bytearray()
         while len(buf) < size:
             self._sim.run_until(self.clock.now())
             self._check()
             buf += self._sim.host_take(size - len(buf))
-            now = self.clock.now()
-            if len(buf) >= size or now >= deadline:
+            if len(buf) >= size or self.clock.now() >= deadline:
                 break
-            t_next = min(self._sim.next_event_time(), deadline)
-            if t_next == INF:
-                break  # nothing can ever arrive: return instead of hanging a test
-            wait_until(self.clock, t_next)
+            if not self._wait(deadline, size - len(buf)):
+                break
         return bytes(buf)
+
+    def read_until(self, expected: bytes = b"\n", size: int | None = None) -> bytes:
+        """As pyserial's, on the port's clock, waking once per reply rather than per byte."""
+        self._check()
+        deadline = INF if self._timeout is None else self.clock.now() + self._timeout
+        buf = bytearray()
+        while True:
+            self._sim.run_until(self.clock.now())
+            self._check()
+            while size is None or len(buf) < size:
+                b = self._sim.host_take(1)
+                if not b:
+                    break
+                buf += b
+                if buf.endswith(expected):
+                    return bytes(buf)
+            if (size is not None and len(buf) >= size) or self.clock.now() >= deadline:
+                return bytes(buf)
+            need = self._bytes_to(bytes(buf), expected)
+            if size is not None:
+                need = min(need, size - len(buf))
+            if not self._wait(deadline, need):
+                return bytes(buf)
+
+    def _bytes_to(self, buf: bytes, expected: bytes) -> int:
+        """Queued bytes until ``expected`` completes; a large number when it is not queued."""
+        data = buf[-(len(expected) - 1):] if len(expected) > 1 else b""
+        for k, (_, b) in enumerate(self._sim.outbound, 1):
+            data += bytes([b])
+            if data.endswith(expected):
+                return k
+        return 1 << 30
+
+    def _wait(self, deadline: float, need: int) -> bool:
+        """Sleep until the ``need``-th queued byte is available (its time is fixed once
+        queued), else until the next device event; never past ``deadline``. False when
+        nothing can ever arrive and there is no deadline."""
+        out = self._sim.outbound
+        t_next = out[need - 1][0] if len(out) >= need else self._sim.next_event_time()
+        t_next = min(t_next, deadline)
+        if t_next == INF:
+            return False
+        wait_until(self.clock, t_next)
+        return True
 
     def write(self, data) -> int:
         self._check()

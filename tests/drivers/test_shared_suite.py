@@ -125,6 +125,7 @@ def test_builtin_geometry_matches_the_driver(open_driver, model):
     assert tuple(dome.bands()) == EXPECTED[model][1]
 
 
+@pytest.mark.filterwarnings("ignore::rtiacq.core.errors.RtiacqWarning")  # the .lp's own quirks
 def test_geometry_from_the_rtiacquire_lp(open_driver, shared_data):
     lp = shared_data / "domes" / "rtiacquire" / "rtiacquire.lp"
     drv = open_driver("elexol", connect=False, driver_kw={"dome": lp})
