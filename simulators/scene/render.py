@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from simulators.scene import camera, heightfield, layout, shadows, spheres
+from simulators.scene import camera, heightfield, layout, perspective, shadows, spheres
 from simulators.scene.config import SceneConfig, validate
 from simulators.scene.lights import Leds, light_at, make_leds
 from simulators.scene.materials import (
@@ -36,9 +36,13 @@ class Scene:
     config: SceneConfig
     leds: Leds
     relief: heightfield.Relief
-    height_mm: np.ndarray          # (H, W) float32 relief height (no spheres)
-    plane_normals: np.ndarray      # (H, W, 3) float32 relief normals (no spheres)
-    plane_points_mm: np.ndarray    # (H, W, 3) float32 relief surface points
+    height_mm: np.ndarray          # (H, W) float32 relief height on the base grid (no spheres)
+    plane_normals: np.ndarray      # (H, W, 3) float32 relief normals seen per pixel
+    plane_points_mm: np.ndarray    # (H, W, 3) float32 relief surface point seen per pixel
+    points_mm: np.ndarray          # (H, W, 3) float32 surface point per pixel, spheres included
+    pinhole: perspective.Pinhole | None  # None: orthographic camera
+    view: np.ndarray | None        # (H, W, 3) float32 unit vectors to the camera (perspective)
+    base_uv: np.ndarray | None     # (H, W, 2) float32 base-grid position of each pixel's point
     plane_albedo: np.ndarray       # (H, W, 3) float32 diffuse albedo (no spheres)
     specular: SpecularSetup | None  # GGX constants; None when nothing is specular
     materials: tuple[Material, ...]
@@ -71,10 +75,6 @@ def build_scene(config: SceneConfig) -> Scene:
         A bad option (see :func:`simulators.scene.config.validate`).
     """
     validate(config)
-    if config.focal_mm is not None:
-        from rtiacq.core.errors import InputError
-        raise InputError("--perspective is not supported by this renderer yet; "
-                         "use the default orthographic camera")
     cfg = config
     size = (cfg.width_px, cfg.height_px)
     w, h = size
@@ -83,15 +83,24 @@ def build_scene(config: SceneConfig) -> Scene:
     uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
     hmm, gx, gy = heightfield.height_and_gradient(relief, uu, vv, size_px=size,
                                                   mm_per_px=cfg.mm_per_px)
-    n_plane = heightfield.normals_from_gradient(gx, gy).astype(np.float32)
-    xs, ys = spheres.pixel_to_mm(uu, vv, size, cfg.mm_per_px)
-    pts = np.stack([xs, ys, hmm], axis=-1).astype(np.float32)
-    del gx, gy, xs, ys
+    cam = view = base_uv = None
+    if cfg.focal_mm is None:
+        n_plane = heightfield.normals_from_gradient(gx, gy).astype(np.float32)
+        xs, ys = spheres.pixel_to_mm(uu, vv, size, cfg.mm_per_px)
+        pts = np.stack([xs, ys, hmm], axis=-1).astype(np.float32)
+        del xs, ys
+    else:
+        cam = perspective.make_pinhole(cfg.focal_mm, cfg.sensor_mm, size, cfg.mm_per_px)
+        pts, n_plane, view, base_uv = perspective.surface(cam, relief, hmm)
+    del gx, gy
 
     # materials: scene material(s), then white, then the sphere material
     if cfg.material == "multi":
         mats = [LIBRARY[m] for m in MULTI]
         idx = region_map(size, len(mats), cfg.seed).astype(np.uint8)
+        if base_uv is not None:   # materials are painted on the surface
+            idx = cv2.remap(idx, base_uv[..., 0], base_uv[..., 1], cv2.INTER_NEAREST,
+                            borderMode=cv2.BORDER_REPLICATE)
     else:
         mats = [LIBRARY[cfg.material]]
         idx = np.zeros((h, w), np.uint8)
@@ -106,19 +115,26 @@ def build_scene(config: SceneConfig) -> Scene:
     spec_on = np.array([m.specular > 0 or m.metalness > 0 for m in mats], np.float32)
     if spec_on.any():
         single = len(mats) == 1 or not np.any(spec_on[1:])
-        spec = specular_setup(n_plane[..., 2], rough_tab[0] if single else rough_tab[idx],
+        ndv = n_plane[..., 2] if view is None else np.einsum("...k,...k->...", n_plane, view)
+        spec = specular_setup(ndv, rough_tab[0] if single else rough_tab[idx],
                               f0_tab[0] if single else f0_tab[idx], spec_on[idx])
     else:
         spec = None
 
     # spheres
     margin = int(np.ceil(4 * cfg.psf_px)) + 2
-    sph = tuple(spheres.make_sphere(c, cfg.sphere_diameter_px / 2, cfg.sphere_kind,
-                                    size_px=size, mm_per_px=cfg.mm_per_px,
-                                    supersample=cfg.supersample, margin_px=margin)
-                for c in layout.sphere_centres_px(size, cfg.sphere_diameter_px, cfg.spheres))
+    centres = layout.sphere_centres_px(size, cfg.sphere_diameter_px, cfg.spheres)
+    if cam is None:
+        sph = tuple(spheres.make_sphere(c, cfg.sphere_diameter_px / 2, cfg.sphere_kind,
+                                        size_px=size, mm_per_px=cfg.mm_per_px,
+                                        supersample=cfg.supersample, margin_px=margin)
+                    for c in centres)
+    else:
+        sph = tuple(perspective.make_sphere(cam, c, cfg.sphere_diameter_px / 2, cfg.sphere_kind,
+                                            supersample=cfg.supersample, margin_px=margin)
+                    for c in centres)
     normals = n_plane.copy()
-    depth = hmm.astype(np.float32)
+    points = pts.copy()
     albedo = plane_albedo.copy()
     smask = np.zeros((h, w), bool)
     if sph:
@@ -126,30 +142,35 @@ def build_scene(config: SceneConfig) -> Scene:
         sidx = len(mats) - 1
         for s in sph:
             u0, v0, u1, v1 = s.box
-            du = (uu[v0:v1, u0:u1] - s.center_px[0]) / s.radius_px
-            dv = (vv[v0:v1, u0:u1] - s.center_px[1]) / s.radius_px
-            inside = du * du + dv * dv < 1.0
-            nz = np.sqrt(np.maximum(1 - du * du - dv * dv, 0))
-            ns = np.stack([du, -dv, nz], axis=-1)
-            r_mm = s.radius_px * cfg.mm_per_px
+            if cam is None:
+                du = (uu[v0:v1, u0:u1] - s.center_px[0]) / s.radius_px
+                dv = (vv[v0:v1, u0:u1] - s.center_px[1]) / s.radius_px
+                inside = du * du + dv * dv < 1.0
+                nz = np.sqrt(np.maximum(1 - du * du - dv * dv, 0))
+                ns = np.stack([du, -dv, nz], axis=-1)
+                ps = s.center_mm + s.center_mm[2] * ns
+            else:
+                inside, ps, ns = perspective.sphere_pixels(cam, s, uu[v0:v1, u0:u1],
+                                                           vv[v0:v1, u0:u1])
             normals[v0:v1, u0:u1][inside] = ns[inside]
-            depth[v0:v1, u0:u1][inside] = (r_mm * (1 + nz))[inside]
+            points[v0:v1, u0:u1][inside] = ps[inside]
             albedo[v0:v1, u0:u1][inside] = s.material.diffuse_rgb
             idx[v0:v1, u0:u1][inside] = sidx
             smask[v0:v1, u0:u1] |= inside
 
     if cfg.vignetting:
-        focal_px = cfg.vignetting_focal_mm / cfg.sensor_mm * w
-        vig = camera.vignetting_map(size, focal_mm=cfg.vignetting_focal_mm,
-                                    sensor_mm=cfg.sensor_mm)
+        vfocal = cfg.vignetting_focal_mm if cam is None else cfg.focal_mm
+        focal_px = vfocal / cfg.sensor_mm * w
+        vig = camera.vignetting_map(size, focal_mm=vfocal, sensor_mm=cfg.sensor_mm)
     else:
         focal_px, vig = None, None
     drift = camera.drift_offsets(leds.n, cfg.drift_px, cfg.seed)
     return Scene(config=cfg, leds=leds, relief=relief, height_mm=hmm.astype(np.float32),
-                 plane_normals=n_plane, plane_points_mm=pts, plane_albedo=plane_albedo,
+                 plane_normals=n_plane, plane_points_mm=pts, points_mm=points, pinhole=cam,
+                 view=view, base_uv=base_uv, plane_albedo=plane_albedo,
                  specular=spec, materials=tuple(mats),
                  material_index=idx, spheres=sph, sphere_mask=smask, normals=normals,
-                 depth_mm=depth, albedo=albedo, white_rects=tuple(rects), vignetting=vig,
+                 depth_mm=points[..., 2].copy(), albedo=albedo, white_rects=tuple(rects), vignetting=vig,
                  vignetting_focal_px=focal_px, drift_px=drift)
 
 
@@ -173,11 +194,20 @@ def _shade_plane(scene: Scene, i: int, shadows_on: bool) -> tuple[np.ndarray, np
         else:
             cast = shadows.cast_shadow_directional(scene.height_mm, leds.directions[i],
                                                    mm_per_px=cfg.mm_per_px)
+        if scene.base_uv is not None:   # the mask lives on the base grid
+            cast = cv2.remap(cast.astype(np.uint8), scene.base_uv[..., 0], scene.base_uv[..., 1],
+                             cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
+                             borderValue=0).astype(bool)
         lit &= ~cast
     ndl_lit = np.where(lit, ndl, np.float32(0))
     shade = scene.plane_albedo * ndl_lit[..., None]
     if scene.specular is not None:
-        if leds.near:
+        if scene.view is not None:
+            hv = ldir + scene.view
+            hv /= np.linalg.norm(hv, axis=-1, keepdims=True)
+            ndh = np.einsum("...k,...k->...", n, hv)
+            vdh = np.einsum("...k,...k->...", scene.view, hv)
+        elif leds.near:
             hv = ldir + np.array([0, 0, 1], np.float32)
             hv /= np.linalg.norm(hv, axis=-1, keepdims=True)
             ndh = np.einsum("...k,...k->...", n, hv)
@@ -215,8 +245,14 @@ def _composite_spheres(scene: Scene, i: int, img: np.ndarray, lit: np.ndarray) -
         crop = img[v0:v1, u0:u1]
         crop *= (1 - cov)[..., None]
         crop += body
-        hl = spheres.render_highlight(s, scene.leds, i, mm_per_px=cfg.mm_per_px,
-                                      supersample=cfg.highlight_supersample, psf_px=cfg.psf_px)
+        if scene.pinhole is None:
+            hl = spheres.render_highlight(s, scene.leds, i, mm_per_px=cfg.mm_per_px,
+                                          supersample=cfg.highlight_supersample,
+                                          psf_px=cfg.psf_px)
+        else:
+            hl = perspective.render_highlight(scene.pinhole, s, scene.leds, i,
+                                              supersample=cfg.highlight_supersample,
+                                              psf_px=cfg.psf_px)
         if hl is not None:
             patch, (pu, pv) = hl
             a0, b0 = max(pu, 0), max(pv, 0)
@@ -225,9 +261,7 @@ def _composite_spheres(scene: Scene, i: int, img: np.ndarray, lit: np.ndarray) -
                 img[b0:b1, a0:a1] += patch[b0 - pv:b1 - pv, a0 - pu:a1 - pu].astype(np.float32)
         # attached shadow on the sphere, at pixel centres
         sm = scene.sphere_mask[v0:v1, u0:u1]
-        pts = np.concatenate([scene.plane_points_mm[v0:v1, u0:u1, :2],
-                              scene.depth_mm[v0:v1, u0:u1, None]], axis=-1)
-        ldir, _ = light_at(scene.leds, i, pts)
+        ldir, _ = light_at(scene.leds, i, scene.points_mm[v0:v1, u0:u1])
         ndl = np.einsum("...k,...k->...", scene.normals[v0:v1, u0:u1], ldir.astype(np.float32))
         lc = lit[v0:v1, u0:u1]
         lc[sm] = (ndl > 0)[sm]

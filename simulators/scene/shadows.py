@@ -36,22 +36,31 @@ def cast_shadow_directional(height_mm: np.ndarray, direction: np.ndarray, *,
     du, dv = lx / rho, -ly / rho                      # toward the light, image axes
     pu, pv = -dv, du
     cu, cv = (w - 1) / 2, (h - 1) / 2
-    half = int(np.ceil(np.hypot(w, h) / 2)) + 2
-    size = 2 * half + 1
-    # canvas (col, row) = (a + half, b + half) samples the frame at c + a·d + b·p
-    to_frame = np.array([[du, pu, cu - half * (du + pu)], [dv, pv, cv - half * (dv + pv)]])
     hf = np.ascontiguousarray(height_mm, dtype=np.float32)
-    hr = cv2.warpAffine(hf, to_frame, (size, size), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+    # only rays that cross the relief's bounding box can be shadowed; the canvas runs from
+    # the frame's far side (a0) to just past the box on the light's side (a1)
+    rows = np.flatnonzero(np.any(hf != 0, axis=1))
+    cols = np.flatnonzero(np.any(hf != 0, axis=0))
+    bu = np.array([cols[0], cols[-1], cols[0], cols[-1]]) - cu
+    bv = np.array([rows[0], rows[0], rows[-1], rows[-1]]) - cv
+    ca, cb = bu * du + bv * dv, bu * pu + bv * pv
+    a0 = -int(np.ceil(np.hypot(w, h) / 2)) - 2
+    a1 = int(np.ceil(ca.max())) + 2
+    b0, b1 = int(np.floor(cb.min())) - 2, int(np.ceil(cb.max())) + 2
+    size = (a1 - a0 + 1, b1 - b0 + 1)
+    # canvas (col, row) = (a − a0, b − b0) samples the frame at c + a·d + b·p
+    to_frame = np.array([[du, pu, cu + a0 * du + b0 * pu], [dv, pv, cv + a0 * dv + b0 * pv]])
+    hr = cv2.warpAffine(hf, to_frame, size, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                         borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    a = (np.arange(size, dtype=np.float32) - half) * np.float32(rise)
+    a = (np.arange(a0, a1 + 1, dtype=np.float32)) * np.float32(rise)
     hr -= a[None, :]                                  # q = h − a · rise
     ahead = np.maximum.accumulate(hr[:, ::-1], axis=1)[:, ::-1]
     horizon = np.empty_like(hr)
     horizon[:, :-1] = ahead[:, 1:]                    # strictly ahead of each sample
     horizon[:, -1] = -1e6
-    to_canvas = np.array([[du, dv, half - cu * du - cv * dv], [pu, pv, half - cu * pu - cv * pv]])
+    to_canvas = np.array([[du, dv, -cu * du - cv * dv - a0], [pu, pv, -cu * pu - cv * pv - b0]])
     hz = cv2.warpAffine(horizon, to_canvas, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                        borderMode=cv2.BORDER_REPLICATE)
+                        borderMode=cv2.BORDER_CONSTANT, borderValue=-1e6)
     pa = (((np.arange(w) - cu) * du)[None, :] + ((np.arange(h) - cv) * dv)[:, None])
     own = hf - (pa * rise).astype(np.float32)
     return hz > own + np.float32(EPS_MM)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from rtiacq.core.errors import InputError
-from simulators.scene import camera, spheres
+from simulators.scene import camera, perspective, spheres
 from simulators.scene.lights import light_at
 from simulators.scene.render import Scene
 
@@ -35,12 +35,16 @@ def sphere_truth(scene: Scene) -> list[dict]:
                 hl.append(None)
                 dirs.append(scene.leds.directions[i].tolist())
                 continue
-            (u, v), d, _ = spheres.mirror_point(s, scene.leds, i, mm_per_px=scene.config.mm_per_px)
+            if scene.pinhole is None:
+                (u, v), d, _ = spheres.mirror_point(s, scene.leds, i,
+                                                    mm_per_px=scene.config.mm_per_px)
+            else:
+                (u, v), d, _ = perspective.mirror_point(scene.pinhole, s, scene.leds, i)
             du, dv = scene.drift_px[i]
             hl.append([u + float(du), v + float(dv)])
             dirs.append([float(c) for c in d])
         out.append({"center_px": list(s.center_px), "radius_px": s.radius_px, "kind": s.kind,
-                    "highlights_px": hl, "directions": dirs})
+                    "center_mm": s.center_mm.tolist(), "highlights_px": hl, "directions": dirs})
     return out
 
 
@@ -76,8 +80,12 @@ def truth_doc(scene: Scene, names: list[str]) -> dict:
         "mm_per_px": cfg.mm_per_px,
         "frames": names,
         "format": cfg.format,
-        "camera": {"model": "orthographic", "focal_mm": None,
-                   "sensor_width_mm": cfg.sensor_mm, "distance_mm": None},
+        "camera": ({"model": "orthographic", "focal_mm": None,
+                    "sensor_width_mm": cfg.sensor_mm, "distance_mm": None}
+                   if scene.pinhole is None else
+                   {"model": "perspective", "focal_mm": cfg.focal_mm,
+                    "sensor_width_mm": cfg.sensor_mm, "distance_mm": scene.pinhole.distance_mm,
+                    "focal_px": scene.pinhole.focal_px}),
         "lights": {
             "kind": leds.kind, "radius_mm": leds.radius_mm,
             "led_diameter_mm": leds.led_diameter_mm,
