@@ -67,3 +67,10 @@ def test_shutter_reply_waits_for_the_pulse(open_driver):
     t0 = drv.clock.now()
     drv.shutter(1500)  # longer than the 0.5 s reply timeout: the driver adds the pulse
     assert drv.clock.now() - t0 >= 1.5
+
+
+def test_junk_on_the_line_is_resynced(open_driver):
+    drv = open_driver("rtiacq")
+    drv.transport.write(b"\x01\x02garbage")  # junk the device holds in its line buffer
+    drv.led_on(4)  # first reply: ERR 6 framing (or a mismatch) → resync → retry
+    assert drv.transport.port.lit == {4}
