@@ -1,0 +1,7 @@
+"""``python -m rtiacq.cli`` runs the console script."""
+
+import sys
+
+from rtiacq.cli import main
+
+sys.exit(main())
