@@ -48,6 +48,9 @@ class DomeDriver:
         How many times one operation is retried after a recoverable fault.
     record : bool
         Keep the wire transcript in ``transport.transcript``.
+    dtr, rts : bool, optional
+        Modem-line states set before the port opens (``False`` for DTR avoids the Arduino
+        reset on Windows only; drivers always assume a reset on open, DEVICES.md §6).
     """
 
     MODEL = ""
@@ -60,14 +63,17 @@ class DomeDriver:
     TIMEOUT_S = 0.5
 
     def __init__(self, url: str, *, dome=None, timeout_s: float | None = None,
-                 reconnect_s: float = 5.0, retries: int = 3, record: bool = False) -> None:
+                 reconnect_s: float = 5.0, retries: int = 3, record: bool = False,
+                 dtr: bool | None = None, rts: bool | None = None) -> None:
         self.url = url
         self._dome = dome
         self.timeout_s = self.TIMEOUT_S if timeout_s is None else float(timeout_s)
         self.reconnect_s = float(reconnect_s)
         self.retries = int(retries)
+        lines = {**self._line_states(), **{k: v for k, v in (("dtr", dtr), ("rts", rts))
+                                           if v is not None}}
         self.transport = Transport(url, baudrate=self.BAUDRATE, device=self.MODEL,
-                                   **self._line_states(), record=record)
+                                   record=record, **lines)
         self.identity: DomeIdentity | None = None
         self.lit: int | None = None
 

@@ -65,6 +65,10 @@ class ElexolFirmware:
                if (pb & b) and ((pa & a) or (pc & c))]
         self.io.set_lit(lit)
 
+    def on_watchdog(self) -> None:
+        """A (deliberately non-standard) watchdog clears the output latches."""
+        self.ports = {"A": 0, "B": 0, "C": 0}
+
     def run(self):
         io = self.io
         while True:

@@ -75,3 +75,10 @@ def test_transcript_merges_directions():
     t.write(b"a")
     t.read_exact(15, 0.5)
     assert t.transcript == [("out", b"?a"), ("in", b"USB I/O 24R1\r\n\x00")]
+
+
+def test_driver_passes_line_states_before_open():
+    from drivers.domes import driver_class
+    drv = driver_class("rtipy")("loop://", dtr=False, rts=False)
+    drv.transport.open()
+    assert drv.transport.port.dsr is False and drv.transport.port.cts is False
