@@ -55,10 +55,11 @@ class RtiacqFirmware:
                 self._check_timers()
                 continue
             if b == 0x0A:
+                summed = b"*" in line  # a request with a checksum gets one back
                 if overflow:
-                    yield from self._reply(self._tag_of(line), None, "ERR 5 line too long")
+                    yield from self._reply(self._tag_of(line), summed, "ERR 5 line too long")
                 elif framing:
-                    yield from self._reply(self._tag_of(line), None, "ERR 6 framing")
+                    yield from self._reply(self._tag_of(line), summed, "ERR 6 framing")
                 else:
                     yield from self._line(bytes(line))
                 line = bytearray()
