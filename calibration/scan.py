@@ -44,6 +44,11 @@ class StackScan:
     gray: np.ndarray
     encoding: str
     full_scale: float
+    offset_px: float = 0.0
+
+    def to_full(self, uv_reduced):
+        """Reduced-stack pixel coordinates → full-resolution pixel coordinates."""
+        return np.asarray(uv_reduced, dtype=np.float64) * self.scale + self.offset_px
 
     @property
     def n_frames(self) -> int:
@@ -122,15 +127,28 @@ def scan_frames(read_native: Callable[[int], np.ndarray], n_frames: int, *, enco
                              f"{g.dtype}, {first} is {size[0]}x{size[1]} {gray.dtype}; "
                              f"remove or resize the odd frames", path=name)
         gray[i] = g
-        if scale == 1:
-            reduced[i] = gray_to_linear(g, encoding, full_scale)
-        else:
-            hh, ww = reduced.shape[1:]
-            small = cv2.resize(g[: hh * scale, : ww * scale], (ww, hh),
-                               interpolation=cv2.INTER_AREA)
-            reduced[i] = gray_to_linear(small, encoding, full_scale)
+        reduced[i] = gray_to_linear(_reduce(g, scale, reduced.shape[1:]), encoding, full_scale)
         if progress is not None:
             progress(i)
     if gray is None:
         raise InputError("no frames to calibrate")
-    return StackScan(size, scale, reduced, gray, encoding, full_scale)
+    return StackScan(size, scale, reduced, gray, encoding, full_scale,
+                     0.0 if _is_pow2(scale) else (scale - 1) / 2.0)
+
+
+def _is_pow2(k: int) -> bool:
+    return k >= 1 and (k & (k - 1)) == 0
+
+
+def _reduce(g: np.ndarray, scale: int, shape: tuple[int, int]) -> np.ndarray:
+    """Reduce by ``scale``: Gaussian pyramid for powers of two (reduced pixel j sits on full
+    pixel ``scale·j``), else area averaging (pixel j covers full pixels ``scale·j … +scale−1``)."""
+    hh, ww = shape
+    if scale == 1:
+        return g
+    if _is_pow2(scale):
+        out = g
+        while out.shape[0] > 2 * hh - 1 and out.shape[1] > 2 * ww - 1:
+            out = cv2.pyrDown(out)
+        return out[:hh, :ww]
+    return cv2.resize(g[: hh * scale, : ww * scale], (ww, hh), interpolation=cv2.INTER_AREA)

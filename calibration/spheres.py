@@ -121,6 +121,27 @@ def _search_circle(maps, c0: np.ndarray, extent: float, r_lo: float, r_hi: float
     return centre, r_best, score
 
 
+def _highlight_compactness(red: np.ndarray, med: np.ndarray, centre, radius: float) -> float:
+    """Median over frames of the number of blobs above 30 % of the peak excess in the disc."""
+    h, w = med.shape
+    m = int(np.ceil(radius)) + 1
+    u0, v0 = max(0, int(centre[0]) - m), max(0, int(centre[1]) - m)
+    u1, v1 = min(w, int(centre[0]) + m + 1), min(h, int(centre[1]) + m + 1)
+    yy, xx = np.mgrid[v0:v1, u0:u1]
+    disc = (xx - centre[0]) ** 2 + (yy - centre[1]) ** 2 <= (0.8 * radius) ** 2
+    if disc.sum() < 5:
+        return 1.0
+    counts = []
+    for f in red[:, v0:v1, u0:u1]:
+        ex = np.where(disc, f - med[v0:v1, u0:u1], 0.0)
+        peak = float(ex.max())
+        if peak <= 0:
+            continue
+        n, _l, st, _c = cv2.connectedComponentsWithStats((ex > 0.3 * peak).astype(np.uint8))
+        counts.append(int((st[1:, cv2.CC_STAT_AREA] >= 2).sum()))
+    return float(np.median(counts)) if counts else 99.0
+
+
 def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0,
                    max_spheres: int = 8) -> list[tuple[tuple[float, float], float, float]]:
     """Rough spheres from the stack: [((u, v), radius_px, score)] in full-resolution pixels.
@@ -172,18 +193,17 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0,
         if r_hi <= r_lo:
             continue
         centre, radius, score = _search_circle(maps, c0, extent, r_lo, r_hi, (h, w))
-        # a mirror sphere is specular: its pixels are far brighter in the max than the median
-        yy, xx = np.mgrid[0:h, 0:w]
-        disc = (xx - centre[0]) ** 2 + (yy - centre[1]) ** 2 <= (0.9 * radius) ** 2
-        if disc.sum() < 5:
-            continue
-        spec = float(np.median(mx[disc] / (med[disc] + eps)))
         inside = np.hypot(*(pts - centre).T) <= 1.02 * radius
         frames_inside = len(np.unique(sel[inside, 2]))
-        if spec < 1.3 or frames_inside < max(min_frames, 0.6 * len(frames)):
+        if frames_inside < max(min_frames, 0.6 * len(frames)):
             continue
-        found.append(((float(centre[0] * s + (s - 1) / 2), float(centre[1] * s + (s - 1) / 2)),
-                      float(radius * s), score * len(frames)))
+        # a mirror sphere shows one compact highlight per frame; a glossy object (a coin)
+        # shows many glints at once
+        compact = _highlight_compactness(red, med, centre, radius)
+        if compact > 3:
+            continue
+        full = scan.to_full(centre)
+        found.append(((float(full[0]), float(full[1])), float(radius * s), score * len(frames)))
     found.sort(key=lambda t: -t[2])
     # drop overlapping candidates
     keep: list = []

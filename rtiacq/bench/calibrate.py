@@ -1,0 +1,62 @@
+"""Benchmark: calibration time against decode-only time on the same frames, same run.
+
+``python -m rtiacq.bench calibrate [FOLDER] [--align auto|off]``: by default the 41 frames of
+4608×2592 in ``../shared/data/simplertidome/coin_two_spheres``. Reports the decode-only time
+(``rtiacq.bench.decode.decode_seconds``), the calibration time (its own decoding included,
+outputs written to a temporary folder), their ratio, and the peak RSS of the process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+from rtiacq.bench._timing import peak_rss_mb, print_table
+
+
+def _default_folder() -> Path | None:
+    here = Path(__file__).resolve().parents[2]
+    shared = Path(os.environ.get("RTIACQ_SHARED_DATA", here.parent / "shared" / "data"))
+    cand = shared / "simplertidome" / "coin_two_spheres"
+    return cand if cand.is_dir() else None
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m rtiacq.bench calibrate",
+                                 description="Calibration time as a ratio to decode time.")
+    ap.add_argument("folder", nargs="?", help="input folder (default: simplertidome coin)")
+    ap.add_argument("--align", default="auto", choices=["auto", "off"])
+    ap.add_argument("--repeat", type=int, default=1, help="decode runs; the best is kept")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    folder = Path(args.folder) if args.folder else _default_folder()
+    if folder is None or not folder.is_dir():
+        print("no input folder (pass one, or set RTIACQ_SHARED_DATA)")
+        return 2
+    from calibration.entry import CalibrationOptions, calibrate
+    from rtiacq.bench.decode import decode_seconds
+    from rtiacq.core.inputs import find_input
+
+    found = find_input(folder)
+    t_dec = decode_seconds(found.frame_paths, repeat=args.repeat)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        res = calibrate(folder, CalibrationOptions(align=args.align), out=Path(tmp) / "cal")
+        t_cal = time.perf_counter() - t0
+    steps = {s.name: round(s.seconds, 2) for s in res.steps if s.seconds >= 0.01}
+    row = {"folder": folder.name, "frames": len(res.frames),
+           "size": f"{res.size_px[0]}x{res.size_px[1]}", "spheres": len(res.spheres),
+           "decode_s": t_dec, "calibrate_s": t_cal, "ratio": t_cal / t_dec,
+           "peak_rss_mb": peak_rss_mb(), "model": res.model.chosen}
+    if args.json:
+        print(json.dumps({**row, "steps_s": steps}))
+    else:
+        print_table([row], list(row))
+        print("steps (s): " + ", ".join(f"{k} {v}" for k, v in steps.items()))
+        print(f"target: ratio ≤ 2.0 and peak RSS < 2048 MB → "
+              f"{'PASS' if row['ratio'] <= 2.0 and row['peak_rss_mb'] < 2048 else 'FAIL'}")
+    return 0

@@ -1,0 +1,40 @@
+"""Simulated scenes shared by the calibration tests (rendered once per session)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+_CACHE: dict[tuple, Path] = {}
+
+
+def scene(tmp_factory, **cfg) -> Path:
+    """Render ``SceneConfig(**cfg)`` once per session; returns the folder."""
+    from simulators.scene import simulate
+    from simulators.scene.config import SceneConfig
+
+    key = tuple(sorted(cfg.items()))
+    if key not in _CACHE:
+        out = tmp_factory.mktemp("scene") / "sim"
+        simulate(SceneConfig(**cfg), out)
+        _CACHE[key] = out
+    return _CACHE[key]
+
+
+def truth(folder: Path) -> dict:
+    return json.loads((folder / "truth" / "truth.json").read_text())
+
+
+def angle_deg(a, b) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
+    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)))
+
+
+def true_sphere(t: dict, center_px) -> dict:
+    return min(t["spheres"], key=lambda s: np.hypot(s["center_px"][0] - center_px[0],
+                                                     s["center_px"][1] - center_px[1]))

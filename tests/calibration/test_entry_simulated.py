@@ -1,0 +1,132 @@
+"""Calibration against the simulator's truth (issue 11, "What must hold").
+
+The acceptance scenes (1024 px frames, 49 lights, 150 px spheres) are ``slow``; the default
+suite runs the same checks on smaller scenes with the same tolerances.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _scenes import angle_deg, scene, true_sphere, truth
+
+from calibration.entry import CalibrationOptions, calibrate
+from rtiacq.core.lightfield import read_lightfield
+
+
+def _check_directional(folder, tmp_path, *, mean_deg=0.3, max_deg=1.0):
+    t = truth(folder)
+    res = calibrate(folder, CalibrationOptions(), out=tmp_path / "cal")
+    assert len(res.spheres) == len(t["spheres"])
+    for s in res.spheres:
+        ts = true_sphere(t, s.center_px)
+        assert np.hypot(s.center_px[0] - ts["center_px"][0],
+                        s.center_px[1] - ts["center_px"][1]) < 0.2
+        assert abs(s.radius_px - ts["radius_px"]) < 0.2
+    true = np.array([led["direction"] for led in t["lights"]["leds"]])
+    err = angle_deg(res.lights.directions, true)
+    print(f"directional: mean {err.mean():.3f}°, max {err.max():.3f}° over {len(err)} lights")
+    assert np.isfinite(err).all()
+    assert err.mean() <= mean_deg and err.max() <= max_deg
+    assert res.model.chosen == "directional"
+    assert "agree" in res.model.reason
+    lf = read_lightfield(tmp_path / "cal" / "lightfield.npz")
+    assert lf.is_constant()
+    return res
+
+
+def _check_near(folder, tmp_path, *, pos_rms=2.0, pos_max=4.0, lf_rms=0.3, lf_max=0.75):
+    t = truth(folder)
+    res = calibrate(folder, CalibrationOptions(), out=tmp_path / "cal")
+    assert res.model.chosen == "near"
+    assert "lights are near" in res.model.reason
+    mm = t["mm_per_px"]
+    radius = t["lights"]["radius_mm"]
+    true_pos = np.array([led["position_mm"] for led in t["lights"]["leds"]])
+    e = np.linalg.norm(res.positions.positions_px * mm - true_pos, axis=1) / radius * 100
+    rms = float(np.sqrt(np.mean(e ** 2)))
+    tl = read_lightfield(folder / "truth" / "lightfield.npz")
+    lf = read_lightfield(tmp_path / "cal" / "lightfield.npz")
+    np.testing.assert_allclose(lf.grid_u, tl.grid_u)
+    a = angle_deg(lf.directions, tl.directions)
+    a_rms = float(np.sqrt(np.mean(a ** 2)))
+    print(f"near: positions RMS {rms:.2f} % max {e.max():.2f} % of R; light field RMS "
+          f"{a_rms:.3f}° max {a.max():.3f}°")
+    assert rms <= pos_rms and e.max() <= pos_max
+    assert a_rms <= lf_rms and a.max() <= lf_max
+    # the near light field carries 1/d²: normalised to median 1 at the centre, larger nearer
+    c = lf.intensity.shape[1] // 2
+    assert abs(np.median(lf.intensity[:, c, c]) - 1.0) < 1e-3
+    return res
+
+
+# ---------------------------------------------------------------- default (smaller) scenes
+
+@pytest.fixture(scope="module")
+def small_directional(tmp_path_factory):
+    return scene(tmp_path_factory, size_px=(512, 512), lights=25, spheres=2,
+                 sphere_diameter_px=150.0)
+
+
+@pytest.fixture(scope="module")
+def small_near(tmp_path_factory):
+    return scene(tmp_path_factory, size_px=(768, 768), lights=25, spheres=4,
+                 sphere_diameter_px=150.0, near_radius=3.0)
+
+
+def test_directional_small(small_directional, tmp_path):
+    _check_directional(small_directional, tmp_path)
+
+
+def test_near_small(small_near, tmp_path):
+    _check_near(small_near, tmp_path)
+
+
+def test_manual_spheres_override(small_directional, tmp_path):
+    import json
+
+    t = truth(small_directional)
+    f = tmp_path / "spheres.json"
+    f.write_text(json.dumps({"format_version": "1.0", "spheres": [
+        {"center_px": s["center_px"], "radius_px": s["radius_px"], "kind": "black"}
+        for s in t["spheres"]]}))
+    from calibration.given import read_spheres
+
+    res = calibrate(small_directional, CalibrationOptions(spheres=read_spheres(f)))
+    assert [s.source for s in res.spheres] == ["file", "file"]
+    assert any(st.name == "find_spheres" and not st.done and "given" in st.reason
+               for st in res.steps)
+    true = np.array([led["direction"] for led in t["lights"]["leds"]])
+    assert angle_deg(res.lights.directions, true).mean() <= 0.3
+
+
+def test_affine_model_on_request(small_near):
+    res = calibrate(small_near, CalibrationOptions(light_model="affine", align="off"))
+    assert res.model.chosen == "affine" and "asked" in res.model.reason
+    assert not res.lightfield.is_constant()
+    tl = read_lightfield(small_near / "truth" / "lightfield.npz")
+    a = angle_deg(res.lightfield.directions, tl.directions)
+    rms = float(np.sqrt(np.mean(a ** 2)))
+    const = np.broadcast_to(res.lights.directions[:, None, None, :], tl.directions.shape)
+    c = angle_deg(const, tl.directions)
+    c_rms = float(np.sqrt(np.mean(c ** 2)))
+    print(f"affine: light field RMS {rms:.3f}° (one direction per frame: {c_rms:.3f}°)")
+    # a plane through four spheres only approximates a near light's field, but it must be
+    # far better than one direction per frame
+    assert rms <= 0.5 * c_rms
+
+
+# ---------------------------------------------------------------- acceptance scenes
+
+@pytest.mark.slow
+def test_acceptance_directional_49_lights_two_spheres(tmp_path_factory, tmp_path):
+    folder = scene(tmp_path_factory, size_px=(1024, 1024), lights="49", spheres=2,
+                   sphere_diameter_px=150.0)
+    _check_directional(folder, tmp_path)
+
+
+@pytest.mark.slow
+def test_acceptance_near_dome_four_spheres(tmp_path_factory, tmp_path):
+    folder = scene(tmp_path_factory, size_px=(1024, 1024), lights="49", spheres=4,
+                   sphere_diameter_px=150.0, near_radius=3.0)
+    _check_near(folder, tmp_path)
