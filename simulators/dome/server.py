@@ -161,8 +161,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--knobs", default="", metavar="K=V&...",
                    help="DEVICES.md §2a knobs, as in an rtisim:// query")
     args = p.parse_args(argv)
-    knobs = parse_url(f"rtisim://{args.model}" + (f"?{args.knobs}" if args.knobs else ""))
-    server = DomeServer(knobs)
+    try:
+        knobs = parse_url(f"rtisim://{args.model}" + (f"?{args.knobs}" if args.knobs else ""))
+        server = DomeServer(knobs)
+    except ValueError as exc:
+        print(f"simulators.dome: error: {exc}", file=sys.stderr)
+        return 2
     try:
         if args.pty:
             serve_pty(server)
