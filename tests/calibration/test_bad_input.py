@@ -1,0 +1,121 @@
+"""Bad input: one clear line on stderr, exit 2, and nothing written (issue 11)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+from _scenes import scene
+
+from rtiacq.cli import main
+
+
+def _frames(folder, n=6, size=(160, 120), *, disc=None, seed=0):
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    base = cv2.GaussianBlur(rng.uniform(40, 200, (size[1], size[0])), (0, 0), 3)
+    for i in range(n):
+        img = np.clip(base * (0.6 + 0.08 * i), 0, 255)
+        if disc is not None:
+            cv2.circle(img, disc[0], disc[1], 255, -1)
+        cv2.imwrite(str(folder / f"img_{i + 1:02d}.png"), img.astype(np.uint8))
+    return folder
+
+
+def _run(capsys, *argv):
+    rc = main(["calibrate", *map(str, argv)])
+    lines = capsys.readouterr().err.strip().splitlines()
+    # warnings (e.g. from the .lp reader) may come first; the error is exactly one line
+    err = [ln for ln in lines if not ln.startswith("rtiacq: warning:")]
+    assert all(ln.startswith("rtiacq: error:") for ln in err)
+    return rc, err
+
+
+def _nothing_written(out):
+    assert not out.exists()
+    assert not [p for p in out.parent.iterdir() if p.name.startswith(f".{out.name}.")]
+
+
+def test_no_sphere_found_hints_spheres(tmp_path, capsys):
+    src = _frames(tmp_path / "in")
+    out = tmp_path / "cal"
+    rc, err = _run(capsys, src, "--out", out)
+    assert rc == 2 and len(err) == 1
+    assert "no reflective sphere found" in err[0] and "--spheres" in err[0]
+    _nothing_written(out)
+
+
+def test_frames_of_different_sizes(tmp_path, capsys):
+    src = _frames(tmp_path / "in", n=3, size=(160, 120))
+    _frames(src, n=0)
+    for i in range(3):
+        cv2.imwrite(str(src / f"other_{i}.png"), np.full((100, 90), 90, np.uint8))
+    out = tmp_path / "cal"
+    rc, err = _run(capsys, src, "--out", out)
+    assert rc == 2 and len(err) == 1
+    assert "mismatched frame sizes" in err[0]
+    _nothing_written(out)
+
+
+@pytest.fixture(scope="module")
+def sim(tmp_path_factory):
+    return scene(tmp_path_factory, size_px=(512, 512), lights=25, spheres=2,
+                 sphere_diameter_px=150.0)
+
+
+def test_corrupt_frame_is_named(sim, tmp_path, capsys):
+    src = tmp_path / "in"
+    shutil.copytree(sim / "frames", src)
+    shutil.copy(sim / "lights.lp", src / "lights.lp")
+    bad = sorted(src.glob("*.jpg"))[7]
+    data = bad.read_bytes()
+    bad.write_bytes(data[: len(data) // 3])
+    out = tmp_path / "cal"
+    rc, err = _run(capsys, src, "--out", out)
+    assert rc == 2 and len(err) == 1
+    assert bad.name in err[0]
+    _nothing_written(out)
+
+
+def test_lp_that_does_not_match_the_folder(sim, tmp_path, capsys):
+    src = tmp_path / "in"
+    shutil.copytree(sim / "frames", src)
+    (src / "lights.lp").write_text("3\nzz1.jpg 0 0 1\nzz2.jpg 0 0.6 0.8\nzz3.jpg 0.6 0 0.8\n")
+    out = tmp_path / "cal"
+    rc, err = _run(capsys, src, "--out", out)
+    assert rc == 2 and len(err) == 1
+    assert "lights.lp" in err[0]
+    _nothing_written(out)
+
+
+def test_sphere_saturated_in_every_frame(tmp_path, capsys):
+    src = _frames(tmp_path / "in", disc=((80, 60), 30))
+    spheres = tmp_path / "spheres.json"
+    spheres.write_text(json.dumps({"format_version": "1.0", "spheres": [
+        {"center_px": [80, 60], "radius_px": 30, "kind": "black"}]}))
+    out = tmp_path / "cal"
+    rc, err = _run(capsys, src, "--out", out, "--spheres", spheres)
+    assert rc == 2 and len(err) == 1
+    assert "saturated in every frame" in err[0]
+    _nothing_written(out)
+
+
+def test_good_run_writes_every_output_and_a_summary(sim, tmp_path, capsys):
+    out = tmp_path / "cal"
+    rc = main(["calibrate", str(sim), "--out", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 0
+    for name in ("calibration.json", "lights.lp", "lightfield.npz", "report/sphere_1.png",
+                 "report/sphere_2.png", "report/lightmap.png"):
+        assert (out / name).is_file(), name
+    assert "sphere 1" in text and "model: directional" in text
+    doc = json.loads((out / "calibration.json").read_text())
+    assert doc["format_version"] == "1.0"
+    assert {s["name"] for s in doc["steps"]} >= {"decode", "find_spheres", "highlights",
+                                                  "light_model", "flat_field"}
+    assert all(s["reason"] for s in doc["steps"])
+    assert len(doc["lights"]) == 25 and len(doc["highlights"]) == 50
+    assert len(doc["alignment"]["measured_drift_px"]) == 25
