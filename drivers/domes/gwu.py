@@ -11,6 +11,7 @@ import re
 
 from drivers.domes.base import DomeDriver, DomeIdentity
 from drivers.errors import DeviceTimeout, ProtocolError
+from rtiacq.core.errors import InputError
 
 BANNER_KEY = b"Reflectance Transformation Imager Serial Interface v1.0"
 NOTHING = b"Did nothing; that key is not assigned to a command."
@@ -101,6 +102,21 @@ class GwuDriver(DomeDriver):
         if n != index:
             self.counter = None
             raise self._error(ProtocolError, f"stepped to LED {n}, wanted {index}")
+
+    def column_scan(self, channel: int) -> None:
+        """The firmware's test pattern on channel 1–3 (keys ``1``–``3``); all off after."""
+        if channel not in (1, 2, 3):
+            raise InputError(f"GWU channel {channel} out of range (1-3)")
+
+        def run() -> None:
+            t = self.transport
+            t.flush_input()
+            t.write(str(channel).encode())
+            raw = t.read_until(b">", self.TIMEOUT_S + 8 * 0.1 + 0.5, what="column scan")
+            if f"Column scanning on channel {channel}".encode() not in raw:
+                raise self._error(ProtocolError, f"column scan answered {raw!r}")
+        self._guarded(run)
+        self.all_off()
 
     def _recover(self) -> None:
         """Let late replies drain; if the last one is a complete step reply, the counter

@@ -36,3 +36,11 @@ def test_never_sends_a_line_ending(open_driver):
     sent = b"".join(d for k, d in drv.transport.transcript if k == "out")
     assert b"\n" not in sent and b"\r" not in sent
     assert set(sent) <= set(b"0x?")  # never a key that opens a dialogue
+
+
+def test_column_scan_pattern(open_driver):
+    drv = open_driver("gwu")
+    drv.column_scan(2)
+    lit = [e[2] for e in drv.transport.port.sim.events if e[1] == "lit" and e[2]]
+    assert len(lit) >= 8 and all(64 <= i < 128 for state in lit for i in state)
+    assert drv.transport.port.lit == frozenset()

@@ -54,4 +54,4 @@ def test_capture_counter_needs_a_reset(open_driver):
     assert drv.clock.now() > 72 * 12  # ≈ 878 s of device time ...
     drv.capture(before_ms=10, after_ms=10)
     assert len(drv.transport.port.sim.firmware.shots) == 72  # fresh board after the reset
-    assert time.perf_counter() - w0 < 2.0  # ... in well under the wall time
+    assert time.perf_counter() - w0 < 1.0  # ... in well under a second
