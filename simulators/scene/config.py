@@ -25,14 +25,17 @@ class SceneConfig:
     sphere_diameter_px, sphere_kind : ``"black"`` (glossy) or ``"chrome"``.
     material : one of :data:`MATERIAL_NAMES` or ``"multi"``.
     near_radius : dome radius in field widths for near lights; None = directional lights.
-    noise, vignetting, shadows : switches.
+    noise, vignetting, shadows : switches (``shadows``: cast shadows of the relief and, with
+        ``sphere_shadows``, of the spheres).
     drift_px : maximum frame drift in px (0 = none).
     white : ``"none"``, ``"patches"`` (edge midpoints) or ``"strip"`` (bottom edge).
     format : ``"jpg"`` (8-bit sRGB), ``"png16"`` or ``"tiff16"`` (16-bit linear).
     focal_mm : perspective camera focal length; None = orthographic.
     sensor_mm : sensor width for the perspective camera (and the vignetting model).
     led_mm : LED disc diameter; led_spread_pct : per-LED gain and colour spread (±%).
-    psf_px : Gaussian PSF sigma (px); ambient : ambient term as a fraction of unit irradiance.
+    psf_px : Gaussian PSF sigma (px), applied to the spheres (their highlights and rims);
+        with ``psf_scene`` to the whole frame too (off by default, so that a relief pixel
+        equals the irradiance model exactly); ambient : ambient term as a fraction of unit irradiance.
     mm_per_px : scale on the base plane; relief_mm : height range of the relief.
     seed : random seed (relief, spreads, noise, drift).
     full_well_e, read_noise_e : sensor noise model (electrons at value 1.0; read-noise σ).
@@ -66,6 +69,8 @@ class SceneConfig:
     relief_mm: float = 2.0
     seed: int = 0
     shadows: bool = True
+    sphere_shadows: bool = True
+    psf_scene: bool = False
     full_well_e: float = 20000.0
     read_noise_e: float = 8.0
     dome_radius_mm: float = 300.0

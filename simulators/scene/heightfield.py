@@ -49,7 +49,7 @@ def make_relief(seed: int, relief_mm: float) -> Relief:
     lam = rng.uniform(0.012, 0.04, k)
     wang = rng.uniform(0, np.pi, k)
     waves = np.column_stack([2 * np.pi / lam * np.cos(wang), 2 * np.pi / lam * np.sin(wang),
-                             rng.uniform(0, 2 * np.pi, k), rng.uniform(0.008, 0.016, k)])
+                             rng.uniform(0, 2 * np.pi, k), rng.uniform(0.004, 0.008, k)])
     unit = Relief(mounds, plateaus, strokes, waves, 1.0)
     # normalise on a fixed grid so the relief does not depend on the frame size
     g = np.linspace(-0.5, 0.5, 401)

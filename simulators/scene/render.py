@@ -199,6 +199,8 @@ def _shade_plane(scene: Scene, i: int, shadows_on: bool) -> tuple[np.ndarray, np
                              cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
                              borderValue=0).astype(bool)
         lit &= ~cast
+        if cfg.sphere_shadows:
+            _sphere_cast_shadows(scene, i, lit, ldir)
     ndl_lit = np.where(lit, ndl, np.float32(0))
     shade = scene.plane_albedo * ndl_lit[..., None]
     if scene.specular is not None:
@@ -229,6 +231,30 @@ def _shade_plane(scene: Scene, i: int, shadows_on: bool) -> tuple[np.ndarray, np
     if cfg.ambient:
         img += np.float32(cfg.ambient) * scene.plane_albedo
     return img.astype(np.float32, copy=False), lit
+
+
+def _sphere_cast_shadows(scene: Scene, i: int, lit: np.ndarray, ldir: np.ndarray) -> None:
+    """Clear ``lit`` where a sphere blocks LED i (in place; sphere pixels untouched)."""
+    cfg = scene.config
+    leds = scene.leds
+    z = (float(scene.height_mm.min()), float(scene.height_mm.max()))
+    margin = 2
+    if scene.pinhole is not None:   # raised points move outward by up to z/(D − z)·r
+        w, h = scene.size_px
+        margin += int(np.ceil(max(abs(z[0]), abs(z[1])) / scene.pinhole.distance_mm
+                              * np.hypot(w, h) / 2))
+    for s in scene.spheres:
+        r_mm = float(s.center_mm[2])
+        box = shadows.sphere_shadow_box(
+            s.center_mm, r_mm, light_dir=None if leds.near else leds.directions[i],
+            light_pos_mm=leds.positions_mm[i] if leds.near else None, z_range_mm=z,
+            size_px=scene.size_px, mm_per_px=cfg.mm_per_px, margin_px=margin)
+        if box is None:
+            continue
+        u0, v0, u1, v1 = box
+        ld = ldir[v0:v1, u0:u1] if np.ndim(ldir) == 3 else ldir
+        hit = shadows.sphere_shadow(scene.plane_points_mm[v0:v1, u0:u1], s.center_mm, r_mm, ld)
+        lit[v0:v1, u0:u1] &= ~hit
 
 
 def _composite_spheres(scene: Scene, i: int, img: np.ndarray, lit: np.ndarray) -> None:
@@ -279,6 +305,8 @@ def render_frame_with_mask(scene: Scene, i: int, *, noise: bool | None = None,
     if not 0 <= i < scene.n_frames:
         raise IndexError(f"frame {i} out of range 0..{scene.n_frames - 1}")
     img, lit = _shade_plane(scene, i, shadows_on)
+    if cfg.psf_scene and cfg.psf_px > 0:   # the optics blur the relief too (spheres: below)
+        img = cv2.GaussianBlur(img, (0, 0), cfg.psf_px, borderType=cv2.BORDER_REFLECT)
     _composite_spheres(scene, i, img, lit)
     du, dv = scene.drift_px[i]
     img = camera.shift_image(img, float(du), float(dv))

@@ -118,3 +118,48 @@ def cast_shadow_near(height_mm: np.ndarray, position_mm: np.ndarray, *,
     own = (lz - hf) / np.maximum(prho * mm_per_px, 1e-9)
     # compare as heights at the blocker: (own − hz) · ρ' ≈ height the blocker rises above
     return (own - hz) * (prho * mm_per_px) > EPS_MM
+
+
+def sphere_shadow_box(centre_mm: np.ndarray, radius_mm: float, *, light_dir: np.ndarray | None,
+                      light_pos_mm: np.ndarray | None, z_range_mm: tuple[float, float],
+                      size_px: tuple[int, int], mm_per_px: float, margin_px: int = 2
+                      ) -> tuple[int, int, int, int] | None:
+    """Pixel box ``(u0, v0, u1, v1)`` that holds a sphere's cast shadow on heights in
+    ``z_range_mm`` (the sphere's bounding cube projected from the light), or None."""
+    corners = centre_mm + radius_mm * np.array([[sx, sy, sz] for sx in (-1, 1)
+                                                for sy in (-1, 1) for sz in (-1, 1)])
+    pts = []
+    for z0 in z_range_mm:
+        if light_pos_mm is None:
+            lx, ly, lz = light_dir
+            if lz <= 1e-6:
+                return None
+            t = (corners[:, 2] - z0) / lz
+            pts.append(corners[:, :2] - t[:, None] * np.array([lx, ly]))
+        else:
+            lp = np.asarray(light_pos_mm)
+            if lp[2] <= corners[:, 2].max():
+                return None
+            s = (lp[2] - z0) / (lp[2] - corners[:, 2])
+            pts.append(lp[:2] + (corners[:, :2] - lp[:2]) * s[:, None])
+    xy = np.concatenate(pts)
+    w, h = size_px
+    u = xy[:, 0] / mm_per_px + (w - 1) / 2
+    v = -xy[:, 1] / mm_per_px + (h - 1) / 2
+    u0, u1 = max(0, int(np.floor(u.min())) - margin_px), min(w, int(np.ceil(u.max())) + margin_px + 1)
+    v0, v1 = max(0, int(np.floor(v.min())) - margin_px), min(h, int(np.ceil(v.max())) + margin_px + 1)
+    if u1 <= u0 or v1 <= v0:
+        return None
+    return u0, v0, u1, v1
+
+
+def sphere_shadow(points_mm: np.ndarray, centre_mm: np.ndarray, radius_mm: float,
+                  light_dirs: np.ndarray) -> np.ndarray:
+    """True where the ray from each point along its light direction meets the sphere.
+
+    ``points_mm`` (..., 3), ``light_dirs`` (3,) or (..., 3) unit vectors.
+    """
+    oc = (np.asarray(centre_mm, np.float32) - points_mm)
+    tc = np.einsum("...k,...k->...", oc, np.broadcast_to(light_dirs, oc.shape))
+    d2 = np.einsum("...k,...k->...", oc, oc) - tc * tc
+    return (tc > 0) & (d2 < np.float32(radius_mm * radius_mm))

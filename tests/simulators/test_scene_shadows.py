@@ -97,3 +97,41 @@ def test_shadows_off_means_only_attached_shadow():
         _, lit = render_frame_with_mask(scene, i)
         ndl = scene.normals @ scene.leds.directions[i].astype(np.float32)
         np.testing.assert_array_equal(lit, ndl > 0)
+
+
+@pytest.mark.parametrize("near", [None, 3.0])
+def test_spheres_cast_shadows_on_the_scene(near):
+    cfg = SceneConfig(size_px=(256, 256), spheres=4, sphere_diameter_px=40, noise=False,
+                      near_radius=near, lights="49", white="patches")
+    scene = build_scene(cfg)
+    rng = np.random.default_rng(3)
+    h, w = scene.height_mm.shape
+    u = rng.integers(0, w, 1000)
+    v = rng.integers(0, h, 1000)
+    keep = ~scene.sphere_mask[v, u]
+    u, v = u[keep], v[keep]
+    pts = scene.points_mm[v, u].astype(np.float64)
+    n_shadow = 0
+    no_sphere_shadows = build_scene(SceneConfig(**{**cfg.__dict__, "sphere_shadows": False}))
+    for i in (0, 9, 20):
+        _, lit = render_frame_with_mask(scene, i)
+        if near is None:
+            ldir = np.broadcast_to(scene.leds.directions[i], pts.shape)
+        else:
+            ldir = scene.leds.positions_mm[i] - pts
+            ldir = ldir / np.linalg.norm(ldir, axis=1, keepdims=True)
+        # march each ray in 0.1 mm steps; its clearance is the closest approach to a sphere
+        clearance = np.full(len(pts), np.inf)
+        steps = np.arange(0.0, 40.0, 0.1)   # the frame's diagonal is 36 mm
+        for s in scene.spheres:
+            c = s.center_mm
+            q = pts[:, None, :] + steps[None, :, None] * ldir[:, None, :]
+            clearance = np.minimum(clearance,
+                                   (np.linalg.norm(q - c, axis=2) - float(c[2])).min(axis=1))
+        blocked = clearance < 0
+        # pixels the relief shadows, or that face away, are dark either way
+        relief_dark = ~render_frame_with_mask(no_sphere_shadows, i)[1][v, u]
+        sel = ~relief_dark & (np.abs(clearance) > 0.1)   # not grazing the silhouette
+        np.testing.assert_array_equal((~lit[v, u])[sel], blocked[sel])
+        n_shadow += int(blocked[sel].sum())
+    assert n_shadow > 30
