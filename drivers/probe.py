@@ -94,36 +94,20 @@ def probe(url: str, *, model: str | None = None, listen_s: float = 2.5,
                                "not supported)", confidence="likely", steps=tuple(steps))
         if heard and all(b == 0 or b >= 0x80 for b in heard):
             steps.append("0x00/high bytes: a device talking at another rate")
-        # step 2: '?' at 9600
+        # steps 2-4 at 9600; every reply so far is checked at every step, so a late
+        # answer (RTIPy acts after 1 s of silence) is still recognised
         t.set_baudrate(9600)
         t.flush_input()
-        t.write(b"?")
-        reply = t.listen(min_s=1.5, quiet_s=0.3, max_s=3.0)
-        steps.append(f"sent '?': {len(reply)} bytes")
-        if b"USB I/O 24" in reply:
-            ident = _text(reply).strip().splitlines()[0].strip()
-            return _known("elexol", url, f"? → {ident}", "certain", steps, firmware=ident)
-        if b"Did nothing; that key is not assigned" in reply:
-            return _known("gwu", url, "echo of '?' + 'Did nothing; that key is not assigned "
-                          "to a command.'", "likely", steps, firmware="1.0")
-        if b"I received: ?" in reply:
-            return _known("rtipy", url, f"'?' → {_text(reply).strip()!r} (RTIPy has no "
-                          "identify: recognised by its echo text)", "likely", steps)
-        # step 3: framed identify of the reference protocol
-        t.write(b"\nID?\n")
-        reply = t.listen(min_s=0.6, quiet_s=0.3, max_s=2.0)
-        steps.append(f"sent LF ID? LF: {len(reply)} bytes")
-        if b"OK model=" in reply:
-            return _rtiacq_parse(reply, url, steps)
-        # step 4: a Nab frame that changes nothing
-        t.flush_input()
-        t.write(b"<99>")
-        reply = t.listen(min_s=0.6, quiet_s=0.3, max_s=2.0)
-        steps.append(f"sent <99>: {len(reply)} bytes")
-        if b"<INCORRECT FUNCTION CALL: 99>" in reply:
-            _nab_off(t)
-            steps.append("sent <0>")
-            return _known("nab", url, "<99> → <INCORRECT FUNCTION CALL: 99>", "likely", steps)
+        seen = b""
+        for sent, label, min_s in ((b"?", "'?'", 1.5), (b"\nID?\n", "LF ID? LF", 0.6),
+                                   (b"<99>", "<99>", 0.6)):
+            t.write(sent)
+            reply = t.listen(min_s=min_s, quiet_s=0.3, max_s=3.0)
+            seen += reply
+            steps.append(f"sent {label}: {len(reply)} bytes")
+            found = _classify(t, url, seen, steps)
+            if found is not None:
+                return found
     finally:
         t.close()
     hinted = _model_in_sim_url(url)
@@ -134,6 +118,27 @@ def probe(url: str, *, model: str | None = None, listen_s: float = 2.5,
     return ProbeResult(url=url, model=None, evidence="silent: nothing answered the listen, "
                        "'?', 'ID?' or '<99>'", confidence="none", steps=tuple(steps),
                        candidates=SILENT_CANDIDATES, has_identity=False)
+
+
+def _classify(t: Transport, url: str, seen: bytes, steps: list[str]) -> ProbeResult | None:
+    """Name the device from the replies to the safe probe bytes (§1.6a steps 2-4)."""
+    if b"USB I/O 24" in seen:
+        ident = next(ln.strip() for ln in _text(seen).splitlines() if "USB I/O 24" in ln)
+        return _known("elexol", url, f"? → {ident}", "certain", steps, firmware=ident)
+    if b"Did nothing; that key is not assigned" in seen:
+        return _known("gwu", url, "echo of '?' + 'Did nothing; that key is not assigned "
+                      "to a command.'", "likely", steps, firmware="1.0")
+    if b"I received: ?" in seen:
+        first = _text(seen)[_text(seen).index("I received: ?"):][:40]
+        return _known("rtipy", url, f"'?' → {first!r} (RTIPy has no identify: recognised "
+                      "by its echo text)", "likely", steps)
+    if b"OK model=" in seen:
+        return _rtiacq_parse(seen, url, steps)
+    if b"<INCORRECT FUNCTION CALL: 99>" in seen:
+        _nab_off(t)
+        steps.append("sent <0>")
+        return _known("nab", url, "<99> → <INCORRECT FUNCTION CALL: 99>", "likely", steps)
+    return None
 
 
 def _model_in_sim_url(url: str) -> str | None:
