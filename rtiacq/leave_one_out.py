@@ -24,6 +24,7 @@ class SubsetStack:
         self.keep = np.asarray(keep, dtype=np.intp)
         self.size_px = stack.size_px
         self.n_frames = len(self.keep)
+        self.dtype = getattr(stack, "dtype", np.float32)
 
     def bands(self, rows: int | None = None, *, space: str = "linear"
               ) -> Iterator[tuple[int, int, np.ndarray]]:

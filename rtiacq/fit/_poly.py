@@ -20,7 +20,7 @@ from rtiacq.fit.lights import (
 )
 from rtiacq.fit.sinks import ArraySink, CoeffSink
 
-_RESIDUAL_STRIDE = 7  # residual measured exactly on every 7th pixel
+_RESIDUAL_STRIDE = 64  # residual measured exactly on every 64th row
 
 
 def lrgb_weights(directions: np.ndarray) -> np.ndarray:
@@ -96,7 +96,7 @@ def fit_polynomial(stack: Stack, lights: FitLights, *, label: str,
 def _residual(X: np.ndarray, data: np.ndarray, band: np.ndarray, cf: np.ndarray,
               design: np.ndarray, basis_fn: Callable[[np.ndarray], np.ndarray],
               lights: FitLights, v0: int, width: int, chroma: np.ndarray | None) -> np.ndarray:
-    """Colour residual (float64) on a subsample: every 7th pixel of the band (directional
+    """Colour residual (float64) on a subsample: every 64th row of the band (directional
     lights) or the band's first row (per-pixel lights)."""
     n = X.shape[0]
     if lights.per_pixel:
@@ -110,9 +110,11 @@ def _residual(X: np.ndarray, data: np.ndarray, band: np.ndarray, cf: np.ndarray,
             pred = pred * chroma[0][None].astype(np.float64)
     else:
         c = data.shape[-1]
-        cs = cf.reshape(cf.shape[0], -1, c)[:, ::_RESIDUAL_STRIDE].astype(np.float64)
-        pred = np.einsum("nk,kpc->npc", design, cs)                        # (N, P, C)
-        obs = X.reshape(n, -1, 3)[:, ::_RESIDUAL_STRIDE].astype(np.float64)
+        h = X.shape[1]
+        k = cf.shape[0]
+        cs = cf.reshape(k, h, -1)[:, ::_RESIDUAL_STRIDE].astype(np.float64)  # whole rows
+        pred = (design @ cs.reshape(k, -1)).reshape(n, -1, c)               # (N, P, C)
+        obs = X[:, ::_RESIDUAL_STRIDE].reshape(n, -1, 3).astype(np.float64)
         if chroma is not None:
-            pred = pred * chroma.reshape(-1, 3)[::_RESIDUAL_STRIDE][None].astype(np.float64)
+            pred = pred * chroma[::_RESIDUAL_STRIDE].reshape(1, -1, 3).astype(np.float64)
     return obs - pred

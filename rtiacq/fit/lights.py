@@ -129,11 +129,13 @@ def prepared_bands(stack: Stack, lights: FitLights, *, fit_space: str, rows: int
     lf = lights.lightfield if lights.has_intensity else None
     width = int(stack.size_px[0])
     space = "linear" if (lf is not None or fit_space == "linear") else "srgb"
-    for v0, v1, band in stack.bands(rows, space=space):
+    native = np.dtype(getattr(stack, "dtype", np.float32))
+    check = native.kind == "f"   # integer frames cannot hold NaN/inf
+    for v0, v1, band in _prefetch(stack.bands(rows, space=space)):
         if band.shape[0] != lights.n:
             raise InputError(f"the stack has {band.shape[0]} frames but {lights.n} lights")
         X = np.asarray(band, dtype=np.float32)
-        if not np.all(np.isfinite(X)):
+        if check and not np.all(np.isfinite(X)):
             raise FitError(f"sample values contain NaN or inf in rows {v0}–{v1 - 1}; "
                            "check the input frames")
         if lf is not None:
@@ -148,6 +150,45 @@ def prepared_bands(stack: Stack, lights: FitLights, *, fit_space: str, rows: int
         if counter is not None:
             counter.total += X.size
         yield v0, v1, X
+
+
+def _prefetch(it: Iterator, depth: int = 1) -> Iterator:
+    """Produce the next item of ``it`` in a background thread while the caller works on the
+    current one (decoding/conversion overlaps the BLAS multiply); errors are re-raised."""
+    import queue
+    import threading
+
+    q: queue.Queue = queue.Queue(maxsize=depth)
+    done = object()
+    stop = threading.Event()
+
+    def worker() -> None:
+        try:
+            for item in it:
+                if stop.is_set():
+                    return
+                q.put(item)
+            q.put(done)
+        except BaseException as exc:  # noqa: BLE001 - handed to the consumer
+            q.put(exc)
+
+    t = threading.Thread(target=worker, daemon=True)
+    t.start()
+    try:
+        while True:
+            item = q.get()
+            if item is done:
+                return
+            if isinstance(item, BaseException):
+                raise item
+            yield item
+    finally:
+        stop.set()
+        while t.is_alive():
+            try:
+                q.get_nowait()
+            except queue.Empty:
+                t.join(timeout=0.05)
 
 
 def node_directions(lights: FitLights) -> np.ndarray:
