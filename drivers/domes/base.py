@@ -59,6 +59,7 @@ class DomeDriver:
     BANDS: tuple[str, ...] = ("WHITE",)
     HAS_LEVELS = False
     HAS_SHUTTER = False
+    SHUTTER_MS_RANGE = (1.0, 30000.0)
     SETTLE_S = 0.0
     TIMEOUT_S = 0.5
 
@@ -167,6 +168,9 @@ class DomeDriver:
             raise Unsupported("this dome has no shutter output the host can fire",
                               device=self.MODEL, port=self.url,
                               hint="use a serial-line or PTP camera trigger")
+        lo, hi = self.SHUTTER_MS_RANGE
+        if not lo <= float(ms) <= hi:
+            raise InputError(f"shutter time {ms:g} ms out of range ({lo:g}…{hi:g} ms)")
         self._guarded(self._shutter, float(ms))
 
     def keep_alive(self) -> None:

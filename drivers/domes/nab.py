@@ -8,8 +8,11 @@ banner.
 
 from __future__ import annotations
 
+import warnings
+
 from drivers.domes.base import DomeDriver, DomeIdentity
 from drivers.errors import DeviceTimeout, ProtocolError
+from rtiacq.core.errors import RtiacqWarning
 
 SEP = "==================="
 UV_OFF = "<UV Turned off.>"
@@ -99,6 +102,9 @@ class NabDriver(DomeDriver):
         self.command("<0>", OFF_PAIR)
 
     def _shutter(self, ms: float) -> None:
+        if abs(ms - 50.0) > 1e-6:
+            warnings.warn(f"the Nab firmware's shutter pulse is fixed at 50 ms ({ms:g} ms "
+                          "asked)", RtiacqWarning, stacklevel=4)
         # the firmware's pulse is fixed at 50 ms, then 500 ms of "camera processing"
         self.command("<6>", [SHUTTER], extra_s=SHUTTER_S)
 

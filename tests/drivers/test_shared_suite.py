@@ -97,8 +97,10 @@ def test_shutter_where_the_dome_has_one(open_driver, model):
         with pytest.raises(Unsupported):
             drv.shutter(100)
         return
+    with pytest.raises(InputError, match="out of range"):
+        drv.shutter(0)
     t0 = drv.clock.now()
-    drv.shutter(120)
+    drv.shutter(50 if model == "nab" else 120)
     shots = [e for e in sim.events if e[1] == "shutter"]
     assert len(shots) == 1 and shots[0][0] >= t0
     assert drv.clock.now() - t0 >= 0.05  # the reply comes when the pulse has ended

@@ -38,6 +38,15 @@ def test_shutter_takes_550_ms(open_driver):
     assert drv.clock.now() - t0 >= 0.55
 
 
+def test_shutter_time_is_fixed(open_driver):
+    import pytest
+
+    from rtiacq.core.errors import RtiacqWarning
+    drv = open_driver("nab")
+    with pytest.warns(RtiacqWarning, match="fixed at 50 ms"):
+        drv.shutter(200)
+
+
 def test_firmware_rti_sequence_in_virtual_time(open_driver):
     import time
     drv = open_driver("nab")
