@@ -22,6 +22,8 @@ from rtiacq.fit.lights import (
 )
 from rtiacq.fit.sinks import ArraySink, CoeffSink
 
+_RES_ROWS = 16  # residual measured exactly on every 16th row
+
 
 def _transformed(X: np.ndarray, T: np.ndarray | None, ops: np.ndarray | None,
                  lights: FitLights, v0: int) -> np.ndarray:
@@ -38,7 +40,7 @@ def _transformed(X: np.ndarray, T: np.ndarray | None, ops: np.ndarray | None,
 
 
 def fit_pca(stack: Stack, lights: FitLights, *, planes: int, fit_space: str,
-            resample: np.ndarray | None = None, resample_fn=None, n_samples: int = 100_000,
+            resample: np.ndarray | None = None, resample_fn=None, n_samples: int = 40_000,
             seed: int = 0, sink: CoeffSink | None = None, budget_mb: float = 256.0):
     """PCA fit. Returns ``(coeffs (H, W, M, 1), basis (M, D, 3), mean (D, 3), residual_rms,
     clip counter)``.
@@ -103,13 +105,15 @@ def fit_pca(stack: Stack, lights: FitLights, *, planes: int, fit_space: str,
             # q = E·(b − μ), one multiply: (M, 3N) @ (3N, P)
             Xt = np.ascontiguousarray(np.moveaxis(X.reshape(n, h * W, 3), 2, 1)).reshape(3 * n, -1)
             q = E32 @ Xt - off[:, None]                                 # (M, P)
-            vec_sub = np.moveaxis(X.reshape(n, h * W, 3)[:, ::7], 1, 0).reshape(-1, 3 * n)
+            sub = np.moveaxis(X[:, ::_RES_ROWS].reshape(n, -1, 3), 1, 0)
+            vec_sub = sub.reshape(-1, 3 * n)
         else:
             vec = _transformed(X, resample, ops, lights, v0)           # (P, 3D)
             q = (vec @ E32.T).T - off[:, None]
-            vec_sub = vec[::7]
+            vec_sub = vec.reshape(h, W, -1)[::_RES_ROWS].reshape(-1, vec.shape[1])
         sink.write(v0, v1, q.T.reshape(h, W, planes, 1))
-        rec = mu + q[:, ::7].T.astype(np.float64) @ E
+        qs = q.reshape(planes, h, W)[:, ::_RES_ROWS].reshape(planes, -1)
+        rec = mu + qs.T.astype(np.float64) @ E
         r = vec_sub.astype(np.float64) - rec
         sq += float(np.sum(r * r))
         cnt += r.size
