@@ -37,7 +37,7 @@ def test_height_range_and_flat_border(relief_mm):
     border = np.ones_like(h, bool)
     border[60:341, 60:341] = False                 # beyond |s| > 0.35 of the frame
     assert np.abs(h[border]).max() == 0
-    np.testing.assert_allclose(sc.normals[border], [0, 0, 1], atol=1e-7)
+    assert np.abs(sc.normals[border] - [0, 0, 1]).max() < 1e-7
     assert np.abs(h[150:250, 150:250]).max() > 0.2 * relief_mm   # the centre holds relief
 
 
