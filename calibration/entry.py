@@ -90,6 +90,7 @@ class CalibrationResult:
     mm_per_px: float | None = None
     notes: list[str] = field(default_factory=list)
     overlays: dict = field(default_factory=dict)
+    disagreement: list = field(default_factory=list)
 
 
 def _frame_source(mlic):
@@ -195,6 +196,43 @@ def _saturated_everywhere(scan: StackScan, sph: Sphere) -> bool:
     sat = native >= 0.98 * scan.full_scale
     frac = sat.reshape(len(native), -1).mean(axis=1)
     return bool(np.all(frac >= 0.5))
+
+
+def worst_frames(names, dirs, unc, fused: FusedLights, flags, *, count: int = 5) -> list[dict]:
+    """The frames whose estimate is least certain, with the measured reason.
+
+    With two or more spheres: largest angle of a sphere's direction to the fused one; with
+    one sphere: largest uncertainty. The reason names grazing elevation, clipped or rim
+    highlights, or else a disagreement beyond the uncertainties.
+    """
+    n = len(names)
+    spread = np.nanmax(np.where(np.isfinite(fused.residual_deg), fused.residual_deg, -1), axis=0)
+    multi = np.isfinite(dirs[..., 0]).sum(axis=0) >= 2
+    key = np.where(multi, spread, fused.uncertainty_deg)
+    key = np.where(np.isfinite(key), key, -1)
+    out = []
+    for i in np.argsort(-key)[:min(count, n)]:
+        if key[i] < 0:
+            continue
+        d = fused.directions[i]
+        el = float(np.degrees(np.arcsin(np.clip(d[2], -1, 1)))) if np.isfinite(d[2]) else None
+        why = []
+        if el is not None and el < 10:
+            why.append(f"grazing light (elevation {el:.1f}°): highlight near the rim, "
+                       "foreshortened")
+        why += [f for f in flags[i] if "clipped" in f or "rim" in f or "shadow" in f]
+        if multi[i] and not why:
+            exp = float(np.sqrt(np.nansum(np.where(np.isfinite(unc[:, i]), unc[:, i], 0) ** 2)))
+            why.append(f"spheres disagree by {spread[i]:.2f}° against {exp:.2f}° expected")
+        if not why:
+            why.append(f"uncertainty {fused.uncertainty_deg[i]:.2f}° from the highlight spread "
+                       "and its position on the sphere")
+        out.append({"frame": names[i], "spread_deg": None if not multi[i] else
+                    round(float(spread[i]), 4),
+                    "uncertainty_deg": round(float(fused.uncertainty_deg[i]), 4),
+                    "elevation_deg": None if el is None else round(el, 2),
+                    "why": "; ".join(why)})
+    return out
 
 
 def calibrate(mlic, options: CalibrationOptions | None = None, *, out=None,
@@ -361,6 +399,7 @@ def _calibrate(mlic, opt: CalibrationOptions, *, progress=None) -> CalibrationRe
     model = choose_light_model(dirs, unc, requested=requested)
     steps.append(Step("light_model", True, f"{model.chosen}: {model.reason}", tick()))
     no_light = [names[i] for i in range(n) if not np.isfinite(fused.directions[i, 0])]
+    disagreement = worst_frames(names, dirs, unc, fused, flags)
     for i in range(n):
         if not np.isfinite(fused.directions[i, 0]):
             flags[i].append("no light: every sphere in shadow")
@@ -411,4 +450,5 @@ def _calibrate(mlic, opt: CalibrationOptions, *, progress=None) -> CalibrationRe
         highlights=all_hl, sphere_directions=dirs, sphere_uncertainty_deg=unc, lights=fused,
         light_flags=flags, model=model, positions=positions, lp_directions=lp_dirs,
         lightfield=lf, alignment=alignment, intensity=intensity, no_light=no_light,
-        steps=steps, mm_per_px=mm, notes=notes, overlays=overlays)
+        steps=steps, mm_per_px=mm, notes=notes, overlays=overlays,
+        disagreement=disagreement)

@@ -22,7 +22,7 @@ def read_spheres(path: str | os.PathLike, *, size_px: tuple[int, int] | None = N
         The file is missing.
     """
     p = Path(path)
-    if p.suffix.lower() == ".relight":
+    if p.name.lower().endswith(".relight"):
         from rtiacq.core.relight_project import read_relight_project
 
         proj = read_relight_project(p)

@@ -111,8 +111,10 @@ def choose_light_model(directions: np.ndarray, uncertainty_deg: np.ndarray, *,
             raise ValueError("needs two spheres")
         return ModelChoice(requested, f"asked for {requested} (--light-model)", med_d, med_r)
     if med_d is None:
-        return ModelChoice("directional", f"{s_count} sphere(s) see no light in common: one "
-                           "direction per frame, no parallax to measure", None, None)
+        why = ("one sphere" if s_count == 1 else
+               f"no light seen by two of the {s_count} spheres")
+        return ModelChoice("directional", f"{why}: one direction per frame, no parallax to "
+                           "measure", None, None)
     if med_r > ratio_threshold and med_d > min_disagreement_deg:
         return ModelChoice("near", f"the spheres disagree by {med_d:.2f}° (median over frames), "
                            f"{med_r:.1f}× their expected spread: the lights are near; 3D "

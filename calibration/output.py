@@ -62,7 +62,9 @@ def calibration_document(res: CalibrationResult, out_dir: Path, *, input_folder:
                 "uncertainty_deg": _num(res.sphere_uncertainty_deg[k, h.frame])})
     lights = [{"frame": res.frames[i], "direction": _vec(res.lights.directions[i]),
                "uncertainty_deg": _num(res.lights.uncertainty_deg[i]),
-               "spheres_used": res.lights.spheres_used[i], "flags": res.light_flags[i]}
+               "spheres_used": res.lights.spheres_used[i], "flags": res.light_flags[i],
+               "sphere_residual_deg": {str(s.id): _num(res.lights.residual_deg[k, i])
+                                       for k, s in enumerate(res.spheres)}}
               for i in range(len(res.frames))]
     positions = None
     if res.positions is not None:
@@ -81,7 +83,7 @@ def calibration_document(res: CalibrationResult, out_dir: Path, *, input_folder:
         "format_version": "1.0",
         "rtiacq_version": __version__,
         "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-        "input": {"folder": rel if not rel.startswith("..") or True else str(folder),
+        "input": {"folder": rel,
                   "frames": frames, "lp": lp_path},
         "spheres": spheres,
         "highlights": highlights,
@@ -94,6 +96,7 @@ def calibration_document(res: CalibrationResult, out_dir: Path, *, input_folder:
         "intensity": res.intensity,
         "stack": {"written": False, "folder": "frames", "space": "linear", "corrections": []},
         "no_light": res.no_light,
+        "least_certain_frames": res.disagreement,
         "steps": [{"name": s.name, "done": s.done, "reason": s.reason,
                    "seconds": round(s.seconds, 3)} for s in res.steps],
         "notes": res.notes,
