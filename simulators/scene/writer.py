@@ -39,7 +39,7 @@ def encode_frame(img: np.ndarray, fmt: str) -> np.ndarray:
     """
     q = np.clip(img, 0.0, 1.0)
     q *= np.float32(65535.0)
-    q += np.float32(0.5)
+    np.rint(q, out=q)
     q16 = q.astype(np.uint16)
     if fmt == "jpg":
         return _srgb8_lut()[q16]

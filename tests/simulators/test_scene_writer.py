@@ -90,8 +90,7 @@ def test_16bit_linear_is_exact(tmp_path, fmt, ext):
         want = np.rint(np.clip(render_frame(scene, i), 0, 1) * 65535.0).astype(np.uint16)
         got = read_image(tmp_path / "s" / "frames" / f"image{i + 1:02d}{ext}")
         assert got.pixels.dtype == np.uint16 and got.encoding == "linear"
-        assert np.abs(got.pixels.astype(int) - want).max() <= 1   # float32 rounding ties
-        assert np.mean(got.pixels == want) > 0.999
+        np.testing.assert_array_equal(got.pixels, want)
 
 
 def test_three_digit_names_past_99(tmp_path):
