@@ -118,7 +118,8 @@ def test_probe_separate_processes_over_tcp_and_pty(servers):
         jobs.append((url, ["--model", "minirti"] if model == "minirti" else []))
         expect.append(model)
         if model == "minirti":  # without --model it cannot be found: silent, exit 2
-            jobs.append((url, []))
+            url2, _ = servers(model)  # its own process: one connection per simulator
+            jobs.append((url2, []))
             expect.append(None)
     for model in ("nab", "rtipy"):
         path, _ = servers(model, pty=True)
