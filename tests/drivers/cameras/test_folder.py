@@ -49,7 +49,7 @@ def test_slow_writer_in_pieces(tmp_path, reopen):
 
 
 def test_rename_into_place_is_taken_at_once(tmp_path):
-    w = FolderWatcher(tmp_path, poll_s=0.05)
+    w = FolderWatcher(tmp_path, poll_s=0.05, stable_s=3.0)
     tmp = tmp_path / ".IMG_0002.JPG.part"
     with open(tmp, "wb") as fh:
         for _ in range(5):
@@ -60,7 +60,7 @@ def test_rename_into_place_is_taken_at_once(tmp_path):
     os.replace(tmp, tmp_path / "IMG_0002.JPG")
     t0 = time.monotonic()
     (shot,) = w.wait_for(1, timeout_s=5)
-    assert time.monotonic() - t0 < 0.4  # below the 0.5 s stability wait: rename seen
+    assert time.monotonic() - t0 < 2.0  # well below the 3 s stability wait: rename seen
     assert shot.paths[0].name == "IMG_0002.JPG"
     assert shot.paths[0].stat().st_size == 5 * len(PIECE)
 
