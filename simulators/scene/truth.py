@@ -112,7 +112,10 @@ def truth_doc(scene: Scene, names: list[str]) -> dict:
         "shadows": bool(cfg.shadows),
         "grids": {"scene": "normals, albedo, depth, materials and shadow masks: frame 1's "
                   "pixel grid", "highlights_px": "each frame's own pixel grid (mirror point "
-                  "plus drift)", "lightfield": "camera grid on the base plane z = 0"},
+                  "plus drift)", "lightfield": "camera grid on the base plane z = 0",
+                  "spheres": "center_px is the image of the sphere's centre and radius_px its "
+                  "radius in px (perspective: the apparent angular radius in px); center_mm "
+                  "is the centre in scene mm (z = the radius)"},
     }
 
 

@@ -109,3 +109,11 @@ def test_sphere_layout_corners_in_order():
     centres = [s["center_px"] for s in doc["spheres"]]
     assert centres == [[45.0, 45.0], [354.0, 254.0], [354.0, 45.0], [45.0, 254.0]]
     assert all(s["radius_px"] == 30.0 for s in doc["spheres"])
+
+
+@pytest.mark.slow
+def test_highlight_centroids_default_scene_full_size():
+    """The default scene (1024 px, 150 px spheres, 49 ring lights), all four spheres."""
+    cfg = SceneConfig(spheres=4, noise=False)
+    worst = _check_highlights(cfg, range(49), 0.05)
+    assert worst < 0.05
