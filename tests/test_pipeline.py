@@ -88,3 +88,27 @@ def test_mismatched_light_count_is_refused(tmp_path) -> None:
         fit_folder(src, "ptm", tmp_path / "model")
     assert "\n" not in str(e.value)
     assert not (tmp_path / "model").exists()
+
+
+@pytest.mark.slow
+def test_build_calibrates_a_simulated_scene_without_lp(tmp_path) -> None:
+    """No .lp next to the frames: build calibrates from the spheres, then fits and exports;
+    the fitted normals match the simulator's truth in the object centre."""
+    pytest.importorskip("simulators.scene")
+    pytest.importorskip("calibration.entry")
+    from simulators.scene import SceneConfig, simulate
+    cfg = SceneConfig(size_px=(256, 256), lights="49", spheres=2, sphere_diameter_px=60,
+                      material="stone", format="jpg", seed=3)
+    simulate(cfg, tmp_path / "scene")
+    lines = []
+    res = build(tmp_path / "scene" / "frames", tmp_path / "out", models=["normals", "hsh3"],
+                exports=["web", "normals"], say=lines.append)
+    assert res.steps[0].run and "calibrate" in res.seconds
+    assert (tmp_path / "out" / "calibration" / "lightfield.npz").is_file()
+    from rtiacq.fit.model_folder import read_model_folder
+    m = read_model_folder(res.models["normals"])
+    truth = np.load(tmp_path / "scene" / "truth" / "normals.npy")
+    sl = (slice(64, 192), slice(64, 192))
+    ang = np.degrees(np.arccos(np.clip(np.sum(m.normals[sl] * truth[sl], -1), -1, 1)))
+    assert float(np.mean(ang)) < 5.0
+    assert (tmp_path / "out" / "export" / "hsh3" / "web" / "info.json").is_file()

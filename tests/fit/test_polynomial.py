@@ -121,7 +121,8 @@ def test_intensity_factors_are_divided_out(dome49) -> None:
     np.testing.assert_allclose(m.coeffs, coeffs, atol=1e-5)
 
 
-@pytest.mark.parametrize("terms", [4, 9, 16])
+@pytest.mark.parametrize("terms", [pytest.param(4, marks=pytest.mark.slow), 9,
+                                   pytest.param(16, marks=pytest.mark.slow)])
 def test_synthrti_hsh_matches_documented_psnr(terms, shared_data) -> None:
     """CALIBRATION.md §6.3: plain sRGB LS fit on Single/Object1/material1 gives HSH 4/9/16
     38.0 / 46.4 / 50.9 dB on the Test lights."""
