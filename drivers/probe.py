@@ -179,7 +179,7 @@ def _probe_model(url: str, model: str) -> ProbeResult:
     drv = driver_class(model)(url, retries=1)
     drv.transport.open()
     try:
-        ident = drv._handshake()
+        ident = drv._identify()
         steps = [f"{model} handshake"]
         if model == "nab":
             drv._all_off()

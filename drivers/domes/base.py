@@ -236,6 +236,10 @@ class DomeDriver:
     def _handshake(self) -> DomeIdentity:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def _identify(self) -> DomeIdentity:
+        """The handshake without anything that changes the device (used by the probe)."""
+        return self._handshake()
+
     def _led_on(self, index: int, level: int, on_time_s: float | None) -> None:
         raise NotImplementedError  # pragma: no cover
 

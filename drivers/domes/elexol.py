@@ -75,6 +75,11 @@ class ElexolDriver(DomeDriver):
         self._triple = (0, 0, 0)
 
     def _handshake(self) -> DomeIdentity:
+        ident = self._identify()
+        self.transport.write(b"!A\x00!B\x00!C\x00")  # ports A, B, C all outputs
+        return ident
+
+    def _identify(self) -> DomeIdentity:
         t = self.transport
         t.sleep(self.OPEN_WAIT_S)
         t.flush_input()
@@ -93,7 +98,6 @@ class ElexolDriver(DomeDriver):
         if text != self.ident:
             raise self._error(DeviceError, f"identify answered {text!r}, expected {self.ident!r}",
                               hint="another board variant: pass ident=... if it is compatible")
-        t.write(b"!A\x00!B\x00!C\x00")
         return DomeIdentity(model="elexol", firmware=text, led_count=len(self.map),
                             bands=("WHITE",), evidence=f"? → {text}", confidence="certain")
 
