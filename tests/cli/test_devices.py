@@ -149,3 +149,13 @@ def test_fire_separate_process_leaves_all_off(servers):
     states = [ln[2] for ln in lines]
     assert "12" in states  # the LED asked for, alone
     assert states[-1] == "-"  # and all off at the end
+
+
+@pytest.mark.parametrize("url,led,needle", [
+    ("rtisim://rtiacq?time_scale=0&dead_led=3", 3, "ERR 9"),
+    ("rtisim://nab?time_scale=0", 99, "out of range"),
+    ("rtisim://nab?time_scale=0&vanish_after=3", 9, "not back within"),
+])
+def test_fire_failures_are_one_line_exit_2(capsys, url, led, needle):
+    code, _, err = run_cli(["devices", "fire", url, "--led", str(led)], capsys)
+    assert code == 2 and err.count("\n") == 1 and needle in err
