@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from rtiacq import __version__
 from rtiacq.core.errors import FitError
 from rtiacq.fit._pca import fit_pca
@@ -25,6 +27,18 @@ DEFAULT_PLANES = 9
 SIGMA_DENSITY_FACTOR = 1.0
 
 
+def interpolation_operator(targets: np.ndarray, sources: np.ndarray, *, sigma: float,
+                           ridge: float = 1e-6) -> np.ndarray:
+    """Gaussian RBF interpolation (N_t, N_s) from values at ``sources`` to ``targets``:
+    ``K(t, s)·(K(s, s) + ridge·I)⁻¹`` (identity when the two sets coincide)."""
+    t = np.asarray(targets, np.float64)
+    s = np.asarray(sources, np.float64)
+    def k(a, b):
+        return np.exp(-np.sum((a[:, None] - b[None]) ** 2, axis=-1) / sigma ** 2)
+    kss = k(s, s) + ridge * np.eye(len(s))
+    return np.linalg.solve(kss, k(t, s).T).T
+
+
 def fit_rbf(stack: Stack, lights: FitLights, *, planes: int = DEFAULT_PLANES,
             sigma: float | None = None, fit_space: str = "srgb", seed: int = 0,
             sink: CoeffSink | None = None, budget_mb: float = 256.0) -> Model:
@@ -37,8 +51,10 @@ def fit_rbf(stack: Stack, lights: FitLights, *, planes: int = DEFAULT_PLANES,
     Returns
     -------
     Model ``rbf``: coeffs (H, W, planes, 1), basis (planes, N, 3), mean (N, 3).
-    Per-pixel light directions are not resampled (the basis lives at the frames' lights);
-    intensity factors are applied.
+    With per-pixel light directions, each pixel's samples are first interpolated from its own
+    lights to the frames' (image-centre) lights (:func:`interpolation_operator`, blended from
+    the light-field nodes), so that the basis lives at one light set; intensity factors are
+    divided out.
     """
     t0 = time.perf_counter()
     L = lights.directions
@@ -50,8 +66,13 @@ def fit_rbf(stack: Stack, lights: FitLights, *, planes: int = DEFAULT_PLANES,
         raise FitError("rbf: two lights have the same direction; remove the duplicate frame")
     width = float(sigma) if sigma is not None else rbf_sigma_from_density(
         L, factor=SIGMA_DENSITY_FACTOR)
+    fn = None
+    if lights.per_pixel:
+        def fn(d):
+            return interpolation_operator(L, d, sigma=width)
     coeffs, basis, mean, rms, clip = fit_pca(stack, lights, planes=planes, fit_space=fit_space,
-                                             seed=seed, sink=sink, budget_mb=budget_mb)
+                                             resample_fn=fn, seed=seed, sink=sink,
+                                             budget_mb=budget_mb)
     return Model(model="rbf", params={"planes": planes, "sigma": width,
                                       "sigma_source": "given" if sigma is not None
                                       else f"{SIGMA_DENSITY_FACTOR:g} x mean nearest-"
@@ -60,6 +81,6 @@ def fit_rbf(stack: Stack, lights: FitLights, *, planes: int = DEFAULT_PLANES,
                  coeffs=coeffs, basis=basis, mean=mean, lights=L, fit_space=fit_space,
                  size_px=tuple(int(s) for s in stack.size_px), residual_rms=rms,
                  conditioning=Conditioning(kappa=1.0, rank=planes),
-                 per_pixel_lights=False,
+                 per_pixel_lights=lights.per_pixel,
                  info={"lights": lights.describe(), "clipped_values": clip.clipped,
                        "seconds": time.perf_counter() - t0, "rtiacq_version": __version__})
