@@ -38,8 +38,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--material", default="stone",
                    help="stone, metal, ceramic, wood, plaster, gold or multi")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--near", type=float, default=None, metavar="RADIUS",
-                   help="near lights on a dome of RADIUS field widths (e.g. 3)")
+    g.add_argument("--near", default=None, metavar="RADIUS",
+                   help="near lights on a dome of RADIUS field widths (e.g. 3), or 'dome' for "
+                   "the --lights geometry file's own LED positions")
     g.add_argument("--directional", action="store_true", help="ideal directional lights (default)")
     p.add_argument("--noise", action=argparse.BooleanOptionalAction, default=True,
                    help="camera shot and read noise (default on)")
@@ -73,12 +74,18 @@ def config_from_args(args: argparse.Namespace):
         size = _size(str(args.size))
     except argparse.ArgumentTypeError as exc:
         raise InputError(f"--size {exc}") from None
+    near = args.near
+    if near is not None and near != "dome":
+        try:
+            near = float(near)
+        except ValueError:
+            raise InputError(f"--near {near!r} is not a radius in field widths (or 'dome')") from None
     lights = args.lights
     if isinstance(lights, str) and lights.isdigit():
         lights = "49" if int(lights) == 49 else int(lights)
     cfg = SceneConfig(size_px=size, lights=lights, spheres=args.spheres,
                       sphere_diameter_px=args.sphere_diameter, sphere_kind=args.sphere_kind,
-                      material=args.material, near_radius=args.near, noise=args.noise,
+                      material=args.material, near_radius=near, noise=args.noise,
                       vignetting=args.vignetting, drift_px=args.drift, white=args.white,
                       format=args.format, focal_mm=args.perspective, sensor_mm=args.sensor_mm,
                       led_mm=args.led_mm, led_spread_pct=args.led_spread, psf_px=args.psf,

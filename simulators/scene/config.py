@@ -24,7 +24,8 @@ class SceneConfig:
     spheres : 0–4 spheres at the corners, order TL, BR, TR, BL.
     sphere_diameter_px, sphere_kind : ``"black"`` (glossy) or ``"chrome"``.
     material : one of :data:`MATERIAL_NAMES` or ``"multi"``.
-    near_radius : dome radius in field widths for near lights; None = directional lights.
+    near_radius : dome radius in field widths for near lights; None = directional lights;
+        ``"dome"`` = near lights at the geometry file's own LED positions (mm).
     noise, vignetting, shadows : switches (``shadows``: cast shadows of the relief and, with
         ``sphere_shadows``, of the spheres).
     drift_px : maximum frame drift in px (0 = none).
@@ -39,6 +40,7 @@ class SceneConfig:
     mm_per_px : scale on the base plane; relief_mm : height range of the relief.
     seed : random seed (relief, spreads, noise, drift).
     full_well_e, read_noise_e : sensor noise model (electrons at value 1.0; read-noise σ).
+    emission_exponent : LED emission pattern ``cos^m α`` (m = 1: Lambertian LED).
     dome_radius_mm : nominal dome radius for directional lights (LED angular size).
     vignetting_focal_mm : focal length of the natural (cos⁴) vignetting of an orthographic view.
     supersample : sub-samples per pixel side for sphere bodies; highlight_supersample likewise
@@ -53,7 +55,7 @@ class SceneConfig:
     sphere_diameter_px: float = 150.0
     sphere_kind: str = "black"
     material: str = "stone"
-    near_radius: float | None = None
+    near_radius: float | str | None = None
     noise: bool = True
     vignetting: bool = False
     drift_px: float = 0.0
@@ -73,6 +75,7 @@ class SceneConfig:
     psf_scene: bool = False
     full_well_e: float = 20000.0
     read_noise_e: float = 8.0
+    emission_exponent: float = 1.0
     dome_radius_mm: float = 300.0
     vignetting_focal_mm: float = 50.0
     supersample: int = 4
@@ -120,7 +123,13 @@ def validate(cfg: SceneConfig) -> None:
     if cfg.material not in (*MATERIAL_NAMES, "multi"):
         raise InputError(f"--material {cfg.material!r} is unknown; use one of "
                          f"{', '.join(MATERIAL_NAMES)} or multi")
-    if cfg.near_radius is not None and not 0.6 <= cfg.near_radius <= 1000:
+    if cfg.near_radius == "dome":
+        if isinstance(cfg.lights, int) or str(cfg.lights).isdigit():
+            raise InputError("near lights at the dome's own positions need a geometry file "
+                             "as --lights")
+    elif isinstance(cfg.near_radius, str):
+        raise InputError(f"--near {cfg.near_radius!r} is not a radius in field widths (or 'dome')")
+    elif cfg.near_radius is not None and not 0.6 <= cfg.near_radius <= 1000:
         raise InputError(f"--near {cfg.near_radius:g} is out of range; give the dome radius in "
                          f"field widths, 0.6 to 1000")
     if not 0 <= cfg.drift_px <= min(w, h) / 8:
@@ -133,6 +142,9 @@ def validate(cfg: SceneConfig) -> None:
         raise InputError(f"--perspective {cfg.focal_mm:g} is out of range; give 4 to 2000 mm")
     if not 1 <= cfg.sensor_mm <= 200:
         raise InputError(f"--sensor-mm {cfg.sensor_mm:g} is out of range; give 1 to 200 mm")
+    if not 0 <= cfg.emission_exponent <= 100:
+        raise InputError(f"LED emission exponent {cfg.emission_exponent:g} is out of range; "
+                         f"give 0 to 100")
     if not 0 < cfg.led_mm <= 50:
         raise InputError(f"--led-mm {cfg.led_mm:g} is out of range; give more than 0, up to 50")
     if not 0 <= cfg.led_spread_pct < 100:

@@ -40,6 +40,7 @@ class Leds:
     gains: np.ndarray
     rgb: np.ndarray
     bands: tuple[str, ...]
+    emission_exponent: float = 1.0
 
     @property
     def n(self) -> int:
@@ -70,6 +71,7 @@ def make_leds(cfg: SceneConfig) -> Leds:
 
     lights = cfg.lights
     bands: list[str] | None = None
+    positions = None
     if isinstance(lights, int) or (isinstance(lights, str) and lights.isdigit()):
         n = int(lights)
         dirs = core_dome.synthrti_ring_directions() if n == 49 else core_dome.even_directions(n)
@@ -77,10 +79,19 @@ def make_leds(cfg: SceneConfig) -> Leds:
         geom = core_dome.read_dome(os.fspath(lights))
         dirs = geom.directions()
         bands = [led.band for led in geom.leds]
+        if cfg.near_radius == "dome":
+            from rtiacq.core.errors import InputError
+            positions = geom.positions_mm()
+            radius = geom.radius_mm or float(np.median(np.linalg.norm(positions, axis=1)))
+            if geom.radius_mm is None and np.allclose(np.linalg.norm(positions, axis=1), 1):
+                raise InputError("this geometry file holds directions only; give --near "
+                                 "RADIUS in field widths", path=os.fspath(lights))
     dirs = _unit(dirs)
     n = len(dirs)
     if cfg.directional:
         kind, radius = "directional", float(cfg.dome_radius_mm)
+    elif positions is not None:
+        kind = "near"
     else:
         kind, radius = "near", float(cfg.near_radius) * cfg.field_width_mm
     rng = np.random.default_rng([int(cfg.seed), 2002])
@@ -89,8 +100,9 @@ def make_leds(cfg: SceneConfig) -> Leds:
     rgb = 1.0 + spread * rng.uniform(-0.5, 0.5, (n, 3))
     rgb /= rgb.mean(axis=1, keepdims=True)
     return Leds(kind=kind, radius_mm=radius, led_diameter_mm=float(cfg.led_mm),
-                directions=dirs, positions_mm=dirs * radius, gains=gains, rgb=rgb,
-                bands=tuple(bands or ["white"] * n))
+                directions=dirs, positions_mm=dirs * radius if positions is None else positions,
+                gains=gains, rgb=rgb, bands=tuple(bands or ["white"] * n),
+                emission_exponent=float(cfg.emission_exponent))
 
 
 def light_at(leds: Leds, i: int, points_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -121,5 +133,7 @@ def light_at(leds: Leds, i: int, points_mm: np.ndarray) -> tuple[np.ndarray, np.
     # emission: cos of the angle between the LED axis (towards the dome centre) and -l
     axis = -pos / np.linalg.norm(pos)
     cos_a = np.maximum(-np.einsum("...k,k->...", ldir, axis), 0)
+    if leds.emission_exponent != 1.0:
+        cos_a = cos_a ** dt.type(leds.emission_exponent)
     k = (dt.type(leds.gains[i]) * cos_a * (dt.type(leds.radius_mm) / dist) ** 2).astype(dt)
     return ldir, k

@@ -89,7 +89,8 @@ def truth_doc(scene: Scene, names: list[str]) -> dict:
         "lights": {
             "kind": leds.kind, "radius_mm": leds.radius_mm,
             "led_diameter_mm": leds.led_diameter_mm,
-            "emission": "cos" if leds.near else "none",
+            "emission": ({"model": "cos^m", "exponent": leds.emission_exponent}
+                         if leds.near else None),
             "leds": [{"index": i, "band": leds.bands[i],
                       "position_mm": leds.positions_mm[i].tolist(),
                       "direction": leds.directions[i].tolist(),

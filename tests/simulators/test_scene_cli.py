@@ -48,6 +48,8 @@ def test_simulate_plain_output_mentions_folder(tmp_path, capsys):
     (["--material", "cheese"], "--material"),
     (["--sphere-kind", "glass"], "--sphere-kind"),
     (["--near", "0.1"], "--near"),
+    (["--near", "far"], "--near"),
+    (["--near", "dome"], "geometry file"),
     (["--sphere-diameter", "500"], "--sphere-diameter"),
 ])
 def test_bad_options_exit_2_with_one_line(tmp_path, capsys, argv, words):

@@ -22,7 +22,7 @@ def test_defaults_are_cli_md():
 
 @pytest.mark.parametrize("field, value", [
     ("spheres", 5), ("spheres", -1), ("sphere_kind", "glass"), ("material", "cheese"),
-    ("near_radius", 0.1), ("white", "dots"), ("format", "gif"), ("focal_mm", 1.0),
+    ("near_radius", 0.1), ("near_radius", "far"), ("white", "dots"), ("format", "gif"), ("focal_mm", 1.0),
     ("led_mm", 0.0), ("led_spread_pct", 150), ("psf_px", -1), ("ambient", 2), ("lights", 0),
     ("lights", "no/such/dome.json"), ("size_px", (8, 8)), ("drift_px", 500),
     ("jpeg_quality", 80), ("sphere_diameter_px", 600),

@@ -66,3 +66,17 @@ def test_psf_scene_blurs_the_relief():
     np.testing.assert_allclose(b, cv2.GaussianBlur(a, (0, 0), 0.7,
                                                    borderType=cv2.BORDER_REFLECT), atol=1e-6)
     assert np.abs(a - b).max() > 1e-3
+
+
+def test_near_lights_at_the_dome_files_own_positions(tmp_path):
+    dirs = np.array([[0.3, 0.1, 0.95], [-0.5, 0.2, 0.84], [0.0, -0.6, 0.8]])
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    path = tmp_path / "dome.json"
+    write_dome_json(path, from_directions(dirs, model="test", radius_mm=250.0))
+    sc = build_scene(SceneConfig(size_px=(64, 64), spheres=0, lights=str(path),
+                                 near_radius="dome"))
+    assert sc.leds.kind == "near" and sc.leds.radius_mm == 250.0
+    np.testing.assert_allclose(sc.leds.positions_mm, 250.0 * dirs, atol=1e-9)
+    from rtiacq.core.errors import InputError
+    with pytest.raises(InputError):
+        build_scene(SceneConfig(size_px=(64, 64), spheres=0, lights=12, near_radius="dome"))

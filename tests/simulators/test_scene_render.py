@@ -28,7 +28,8 @@ def _expected_k(doc: dict, i: int, pts: np.ndarray, u, v) -> np.ndarray:
         dist = np.linalg.norm(d, axis=-1)
         axis = -pos / np.linalg.norm(pos)
         cos_a = -(d / dist[..., None]) @ axis
-        k = k * cos_a * (doc["lights"]["radius_mm"] / dist) ** 2
+        m = doc["lights"]["emission"]["exponent"]
+        k = k * cos_a ** m * (doc["lights"]["radius_mm"] / dist) ** 2
     if doc["vignetting"]:
         w, h = doc["size_px"]
         r2 = ((u - (w - 1) / 2) ** 2 + (v - (h - 1) / 2) ** 2) / doc["vignetting"]["focal_px"] ** 2
@@ -44,12 +45,14 @@ def _expected_dirs(doc: dict, i: int, pts: np.ndarray) -> np.ndarray:
     return np.broadcast_to(np.asarray(led["direction"]), pts.shape)
 
 
-@pytest.mark.parametrize("near, vignetting, spread", [(None, False, 0.0), (3.0, True, 10.0),
-                                                      (1.2, False, 5.0)])
-def test_lambertian_pixel_equals_irradiance_model(near, vignetting, spread):
+@pytest.mark.parametrize("near, vignetting, spread, m", [(None, False, 0.0, 1.0),
+                                                         (3.0, True, 10.0, 1.0),
+                                                         (1.2, False, 5.0, 2.5)])
+def test_lambertian_pixel_equals_irradiance_model(near, vignetting, spread, m):
     cfg = SceneConfig(size_px=(192, 160), lights=6, spheres=2, sphere_diameter_px=30,
                       material="plaster", near_radius=near, vignetting=vignetting,
-                      led_spread_pct=spread, noise=False, shadows=False, white="patches")
+                      led_spread_pct=spread, noise=False, shadows=False, white="patches",
+                      emission_exponent=m)
     scene = build_scene(cfg)
     names = [f"image{i + 1:02d}.jpg" for i in range(scene.n_frames)]
     doc = truth_doc(scene, names)
@@ -77,10 +80,12 @@ def test_lambertian_pixel_equals_irradiance_model(near, vignetting, spread):
     assert worst <= 1.0, f"error {worst:.2f}× the float32 tolerance"
 
 
-@pytest.mark.parametrize("near, vignetting", [(None, True), (3.0, True), (1.0, False)])
-def test_truth_intensity_is_k_on_base_plane_at_grid_nodes(near, vignetting):
+@pytest.mark.parametrize("near, vignetting, m", [(None, True, 1.0), (3.0, True, 1.0),
+                                                (1.0, False, 4.0)])
+def test_truth_intensity_is_k_on_base_plane_at_grid_nodes(near, vignetting, m):
     cfg = SceneConfig(size_px=(200, 150), lights=9, spheres=0, near_radius=near,
-                      vignetting=vignetting, led_spread_pct=20.0, noise=False)
+                      vignetting=vignetting, led_spread_pct=20.0, noise=False,
+                      emission_exponent=m)
     scene = build_scene(cfg)
     names = [f"image{i + 1:02d}.png" for i in range(scene.n_frames)]
     doc = truth_doc(scene, names)
