@@ -75,6 +75,16 @@ def decode_all(folder: Path) -> float:
     return time.perf_counter() - t0
 
 
+def open_only(folder: Path) -> float:
+    """Seconds for MLIC.from_folder alone (rtiacq's threaded decode into the stack)."""
+    from rtiacq.pipeline import open_stack
+    t0 = time.perf_counter()
+    mlic, _ = open_stack(folder)
+    sec = time.perf_counter() - t0
+    mlic.close()
+    return sec
+
+
 def fit_once(folder: Path, model: str, out: Path) -> float:
     from rtiacq.pipeline import fit_folder
     t0 = time.perf_counter()
@@ -115,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
         rows = []
         for rep in range(args.repeat):
             dec = decode_all(frames)
-            row = {"run": rep + 1, "decode_s": dec}
+            row = {"run": rep + 1, "decode_s": dec, "open_s": open_only(frames)}
             for m in models:
                 t = fit_once(frames, m, tmp / f"model-{m}")
                 row[f"fit {m} s"] = t
@@ -123,14 +133,20 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(row)
             print(f"run {rep + 1}: " + ", ".join(f"{k} {v:.2f}" for k, v in row.items()
                                                  if k != "run"), flush=True)
+            if rep == 0:
+                print(f"cpu count {os.cpu_count()}, load average "
+                      f"{', '.join(f'{x:.1f}' for x in os.getloadavg())}", flush=True)
         best = {"run": "best"}
         best["decode_s"] = min(r["decode_s"] for r in rows)
+        best["open_s"] = min(r["open_s"] for r in rows)
         for m in models:
             best[f"fit {m} s"] = min(r[f"fit {m} s"] for r in rows)
             best[f"{m} / decode"] = best[f"fit {m} s"] / best["decode_s"]
-        cols = ["run", "decode_s"] + [c for m in models for c in (f"fit {m} s", f"{m} / decode")]
+        cols = ["run", "decode_s", "open_s"] + [c for m in models for c in (f"fit {m} s", f"{m} / decode")]
         print(f"\n== rtiacq fit on {args.frames} frames of {args.size}x{args.size} "
               f"(decode + fit + model folder) vs decode only; peak RSS {peak_rss_mb():.0f} MiB")
+        print("decode_s: sequential read_image of every frame (the baseline); open_s: "
+              "MLIC.from_folder alone (threaded decode, for information)")
         print_table(rows + [best], cols)
         limits = {"ptm": 2.0, "lptm": 2.0, "hsh2": 2.0, "hsh3": 2.0, "hsh4": 2.0, "rbf": 3.0,
                   "bilinear": 3.0}
