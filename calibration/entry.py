@@ -115,6 +115,12 @@ def _frame_source(mlic):
     return [p.name for p in paths], [str(p) for p in paths], reader, enc
 
 
+def _timed(fn, *args):
+    t0 = time.perf_counter()
+    out = fn(*args)
+    return out, time.perf_counter() - t0
+
+
 class _Timer:
     def __init__(self) -> None:
         self.t0 = time.perf_counter()
@@ -157,33 +163,37 @@ def _drift(scan: StackScan, options: CalibrationOptions) -> dict:
             "_shifts": used}
 
 
-def _sphere_shift(scan: StackScan, sph: Sphere, frame: int) -> np.ndarray:
+def _grad(a: np.ndarray) -> np.ndarray:
+    import cv2
+
+    a = cv2.GaussianBlur(a.astype(np.float32), (0, 0), 1.5)
+    return np.hypot(cv2.Sobel(a, cv2.CV_32F, 1, 0), cv2.Sobel(a, cv2.CV_32F, 0, 1))
+
+
+def _sphere_shift(native: np.ndarray, ref_grad: np.ndarray, frame: int) -> np.ndarray:
     """Shift (du, dv) of a sphere's rim in one frame against the stack median, by phase
     correlation of gradient magnitudes of the crops (an independent check of the drift)."""
     import cv2
 
-    box = crop_box(sph.center_px, sph.radius_px, scan.size_px, margin=1.3)
-    native = scan.crop_stack(box)
-    ref = np.median(native, axis=0).astype(np.float32)
-    img = native[frame].astype(np.float32)
-
-    def grad(a):
-        a = cv2.GaussianBlur(a, (0, 0), 1.5)
-        return np.hypot(cv2.Sobel(a, cv2.CV_32F, 1, 0), cv2.Sobel(a, cv2.CV_32F, 0, 1))
-
-    win = cv2.createHanningWindow((ref.shape[1], ref.shape[0]), cv2.CV_32F)
-    (du, dv), _resp = cv2.phaseCorrelate(grad(ref), grad(img), win)
+    win = cv2.createHanningWindow((ref_grad.shape[1], ref_grad.shape[0]), cv2.CV_32F)
+    (du, dv), _resp = cv2.phaseCorrelate(ref_grad, _grad(native[frame]), win)
     return np.array([du, dv])
 
 
 def _verify_shifts(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
                    threshold_px: float) -> tuple[np.ndarray, int]:
     """Keep a frame's shift only when the spheres moved by it too (within 0.25 px + 10 %)."""
+    from calibration.spheres import stack_median
+
     out = shifts.copy()
     rejected = 0
     mag = np.hypot(shifts[:, 0], shifts[:, 1])
+    crops = []
+    for s in spheres:
+        native = scan.crop_stack(crop_box(s.center_px, s.radius_px, scan.size_px, margin=1.3))
+        crops.append((native, _grad(stack_median(native))))
     for i in np.nonzero(mag > 0.5 * threshold_px)[0]:
-        seen = np.median([_sphere_shift(scan, s, int(i)) for s in spheres], axis=0)
+        seen = np.median([_sphere_shift(nat, ref, int(i)) for nat, ref in crops], axis=0)
         if np.hypot(*(seen - shifts[i])) > 0.25 + 0.1 * mag[i]:
             out[i] = 0.0
             rejected += 1
@@ -277,6 +287,16 @@ def calibrate(mlic, options: CalibrationOptions | None = None, *, out=None,
 
 
 def _calibrate(mlic, opt: CalibrationOptions, *, progress=None) -> CalibrationResult:
+    from concurrent.futures import ThreadPoolExecutor
+
+    pool = ThreadPoolExecutor(max_workers=1)
+    try:
+        return _calibrate_in(mlic, opt, pool, progress=progress)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> CalibrationResult:
     steps: list[Step] = []
     notes: list[str] = []
     tick = _Timer()
@@ -288,22 +308,16 @@ def _calibrate(mlic, opt: CalibrationOptions, *, progress=None) -> CalibrationRe
     steps.append(Step("decode", True, f"{n} frames {scan.size_px[0]}x{scan.size_px[1]} "
                       f"{encoding}, one pass; statistics at 1/{scan.scale}", tick()))
 
-    # --- alignment (measurement always, unless off)
+    # --- alignment: measured in a worker thread while the spheres are found (numpy and
+    # OpenCV release the GIL), joined before the highlights are turned into directions
+    drift_job = None
     if opt.align == "off":
         alignment = {"measured_drift_px": None, "applied": False, "model": None,
                      "reason": "--align off", "warps": None}
         steps.append(Step("alignment", False, "--align off", tick()))
-        shifts = np.zeros((n, 2))
     else:
-        alignment = _drift(scan, opt)
-        shifts = alignment.pop("_shifts")
-        steps.append(Step("measure_drift", True, alignment["reason"], tick()))
-        if not alignment["applied"]:
-            shifts = np.zeros((n, 2))
-        steps.append(Step("registration", alignment["applied"],
-                          ("highlights mapped to frame 1 by the measured shifts"
-                           if alignment["applied"] else "not needed: " + alignment["reason"]),
-                          0.0))
+        drift_job = pool.submit(_timed, _drift, scan, opt)
+    shifts = np.zeros((n, 2))
 
     # --- spheres
     if opt.spheres:
@@ -323,38 +337,44 @@ def _calibrate(mlic, opt: CalibrationOptions, *, progress=None) -> CalibrationRe
         steps.append(Step("find_spheres", True, f"{len(spheres)} sphere(s) found from the "
                           f"highlight trails; rims fitted to sub-pixel on full-resolution "
                           f"crops", tick()))
-    if alignment.get("applied"):
-        shifts, rejected = _verify_shifts(scan, spheres, shifts, opt.drift_threshold_px)
-        if rejected:
-            alignment["reason"] += (f"; {rejected} shift(s) not confirmed by the spheres' "
-                                    f"rims were not applied")
-        if not np.any(shifts):
-            alignment["applied"] = False
-            alignment["model"] = None
-            alignment["warps"] = None
-        else:
-            alignment["warps"] = [[[1.0, 0.0, -du], [0.0, 1.0, -dv]] for du, dv in shifts]
-        for k, st in enumerate(steps):
-            if st.name == "registration":
-                steps[k] = Step("registration", alignment["applied"],
-                                ("highlights mapped to frame 1 by the measured shifts"
-                                 if alignment["applied"] else
-                                 "not applied: " + alignment["reason"]), 0.0)
     for s in spheres:
         if _saturated_everywhere(scan, s):
             raise CalibrationError(
                 f"sphere {s.id} at ({s.center_px[0]:.0f}, {s.center_px[1]:.0f}) is saturated "
                 f"in every frame; nothing to locate", hint="shoot with a shorter exposure")
 
-    # --- highlights and per-sphere directions
+    # --- highlights
     s_count = len(spheres)
+    all_hl: list[list[Highlight]] = [find_highlights(scan, s, max_tilt_deg=opt.max_tilt_deg)
+                                     for s in spheres]
+    t_hl = tick()
+    if drift_job is not None:
+        alignment, t_drift = drift_job.result()
+        tick()  # the wait for the worker is part of measure_drift, already counted
+        shifts = alignment.pop("_shifts")
+        steps.append(Step("measure_drift", True, alignment["reason"], t_drift))
+        if alignment["applied"]:
+            shifts, rejected = _verify_shifts(scan, spheres, shifts, opt.drift_threshold_px)
+            if rejected:
+                alignment["reason"] += (f"; {rejected} shift(s) not confirmed by the "
+                                        f"spheres' rims were not applied")
+            if not np.any(shifts):
+                alignment.update(applied=False, model=None, warps=None)
+            else:
+                alignment["warps"] = [[[1.0, 0.0, -du], [0.0, 1.0, -dv]] for du, dv in shifts]
+        else:
+            shifts = np.zeros((n, 2))
+        steps.append(Step("registration", alignment["applied"],
+                          ("highlights mapped to frame 1 by the measured shifts"
+                           if alignment["applied"] else "not applied: " + alignment["reason"]),
+                          tick()))
+
+    # --- per-sphere directions
     dirs = np.full((s_count, n, 3), np.nan)
     unc = np.full((s_count, n), np.inf)
     normals = np.full((s_count, n, 3), np.nan)
-    all_hl: list[list[Highlight]] = []
     for k, s in enumerate(spheres):
-        hl = find_highlights(scan, s, max_tilt_deg=opt.max_tilt_deg)
-        all_hl.append(hl)
+        hl = all_hl[k]
         ok = np.array([h.position_px is not None for h in hl])
         if not ok.any():
             continue
@@ -372,7 +392,7 @@ def _calibrate(mlic, opt: CalibrationOptions, *, progress=None) -> CalibrationRe
         overlays[s.id] = (scan.crop_stack(box).max(axis=0), (box[0], box[1]))
     n_found = int(np.isfinite(dirs[..., 0]).sum())
     steps.append(Step("highlights", True, f"{n_found} of {s_count * n} sphere-frame highlights "
-                      f"located (search disc tilt ≤ {opt.max_tilt_deg:g}°)", tick()))
+                      f"located (search disc tilt ≤ {opt.max_tilt_deg:g}°)", t_hl + tick()))
     if opt.focal_mm and opt.sensor_width_mm:
         notes.append("perspective reflection is not implemented yet; orthographic used")
     steps.append(Step("perspective", False, "orthographic reflection (no focal length given)"
