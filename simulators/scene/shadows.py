@@ -77,47 +77,57 @@ def cast_shadow_near(height_mm: np.ndarray, position_mm: np.ndarray, *,
         return np.zeros((h, w), bool)
     cu, cv = (w - 1) / 2, (h - 1) / 2
     fu, fv = cu + lx / mm_per_px, cv - ly / mm_per_px      # foot point, px
-    corners = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]])
-    rel = corners - [fu, fv]
-    rho_max = float(np.hypot(rel[:, 0], rel[:, 1]).max()) + 2
-    inside = -2 <= fu <= w + 1 and -2 <= fv <= h + 1
+    hf = np.ascontiguousarray(height_mm, dtype=np.float32)
+    # shadows start at the relief's bounding box and run out to the frame's far corner
+    rows = np.flatnonzero(np.any(hf != 0, axis=1))
+    cols = np.flatnonzero(np.any(hf != 0, axis=0))
+    bx0, bx1, by0, by1 = cols[0] - 1.0, cols[-1] + 1.0, rows[0] - 1.0, rows[-1] + 1.0
+    box = np.array([[bx0, by0], [bx1, by0], [bx0, by1], [bx1, by1]]) - [fu, fv]
+    frame = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]])
+    rho_max = float(np.hypot(*(frame - [fu, fv]).T).max()) + 2
+    inside = bx0 - 2 <= fu <= bx1 + 2 and by0 - 2 <= fv <= by1 + 2
     if inside:
         rho_min = 0.5
         t0, t1 = -np.pi, np.pi + 2.0 / rho_max
+        tc = 0.0
     else:
-        nu = np.clip(fu, -0.5, w - 0.5) - fu
-        nv = np.clip(fv, -0.5, h - 0.5) - fv
-        rho_min = max(0.5, float(np.hypot(nu, nv)) - 2)
-        tc = np.arctan2(cv - fv, cu - fu)
-        trel = np.angle(np.exp(1j * (np.arctan2(rel[:, 1], rel[:, 0]) - tc)))
+        rho_min = max(0.5, float(np.hypot(np.clip(fu, bx0, bx1) - fu,
+                                          np.clip(fv, by0, by1) - fv)) - 2)
+        tc = float(np.arctan2(0.5 * (by0 + by1) - fv, 0.5 * (bx0 + bx1) - fu))
+        trel = _wrap(np.arctan2(box[:, 1], box[:, 0]) - tc)
         t0, t1 = tc + trel.min() - 2.0 / rho_max, tc + trel.max() + 2.0 / rho_max
     n_r = int(np.ceil(rho_max - rho_min)) + 2
     n_t = int(np.ceil((t1 - t0) * rho_max)) + 2
-    rr = (rho_min + np.arange(n_r, dtype=np.float64))
+    rr = (rho_min + np.arange(n_r)).astype(np.float32)
     tt = t0 + (t1 - t0) * np.arange(n_t) / (n_t - 1)
-    gr, gt = np.meshgrid(rr, tt)                            # rows: θ, columns: ρ
-    map_u = (fu + gr * np.cos(gt)).astype(np.float32)
-    map_v = (fv + gr * np.sin(gt)).astype(np.float32)
-    hf = height_mm.astype(np.float32)
+    map_u = np.float32(fu) + np.cos(tt).astype(np.float32)[:, None] * rr[None, :]
+    map_v = np.float32(fv) + np.sin(tt).astype(np.float32)[:, None] * rr[None, :]
     hp = cv2.remap(hf, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
                    borderValue=0)
-    tan = (np.float32(lz) - hp) / (gr * mm_per_px).astype(np.float32)
+    tan = (np.float32(lz) - hp) / (rr * np.float32(mm_per_px))[None, :]
     before = np.minimum.accumulate(tan, axis=1)
     horizon = np.empty_like(tan)
     horizon[:, 1:] = before[:, :-1]
     horizon[:, 0] = np.float32(1e30)
-    uu, vv = np.meshgrid(np.arange(w, dtype=np.float64) - fu, np.arange(h, dtype=np.float64) - fv)
-    prho = np.hypot(uu, vv)
-    pth = np.arctan2(vv, uu)
+    du = (np.arange(w, dtype=np.float32) - np.float32(fu))[None, :]
+    dv = (np.arange(h, dtype=np.float32) - np.float32(fv))[:, None]
+    prho = np.sqrt(du * du + dv * dv)
+    pth = np.arctan2(dv, du)
     if not inside:
-        tc = np.arctan2(cv - fv, cu - fu)
-        pth = tc + np.angle(np.exp(1j * (pth - tc)))
-    col = (prho - rho_min).astype(np.float32)
-    row = ((pth - t0) / (t1 - t0) * (n_t - 1)).astype(np.float32)
-    hz = cv2.remap(horizon, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    own = (lz - hf) / np.maximum(prho * mm_per_px, 1e-9)
-    # compare as heights at the blocker: (own − hz) · ρ' ≈ height the blocker rises above
-    return (own - hz) * (prho * mm_per_px) > EPS_MM
+        pth = np.float32(tc) + _wrap(pth - np.float32(tc))
+    col = prho - np.float32(rho_min)
+    row = (pth - np.float32(t0)) * np.float32((n_t - 1) / (t1 - t0))
+    hz = cv2.remap(horizon, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                   borderValue=1e30)
+    dist = np.maximum(prho * np.float32(mm_per_px), np.float32(1e-9))
+    own = (np.float32(lz) - hf) / dist
+    # compare as heights: (own − hz) · ρ is how far the blocker rises above the ray
+    return (own - hz) * dist > EPS_MM
+
+
+def _wrap(a):
+    """Angles into [−π, π)."""
+    return (a + np.pi) % (2 * np.pi) - np.pi
 
 
 def sphere_shadow_box(centre_mm: np.ndarray, radius_mm: float, *, light_dir: np.ndarray | None,
