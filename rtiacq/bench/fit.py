@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--size", type=int, default=2048, help="frame side in pixels")
     ap.add_argument("--frames", type=int, default=49)
     ap.add_argument("--models", default="ptm,hsh3,rbf")
-    ap.add_argument("--repeat", type=int, default=2, help="best of N for each timing")
+    ap.add_argument("--repeat", type=int, default=3, help="runs of decode + every fit")
     ap.add_argument("--big", action="store_true", help="also the 49-frame 24 MP memory run")
     ap.add_argument("--big-size", default="6000x4000")
     ap.add_argument("--tmp", type=Path, default=None, help="where to generate the frames")
@@ -142,12 +142,19 @@ def main(argv: list[str] | None = None) -> int:
         for m in models:
             best[f"fit {m} s"] = min(r[f"fit {m} s"] for r in rows)
             best[f"{m} / decode"] = best[f"fit {m} s"] / best["decode_s"]
+        med = {"run": "median of runs", "decode_s": float(np.median([r["decode_s"] for r in rows])),
+               "open_s": float(np.median([r["open_s"] for r in rows]))}
+        for m in models:
+            med[f"fit {m} s"] = float(np.median([r[f"fit {m} s"] for r in rows]))
+            med[f"{m} / decode"] = float(np.median([r[f"{m} / decode"] for r in rows]))
         cols = ["run", "decode_s", "open_s"] + [c for m in models for c in (f"fit {m} s", f"{m} / decode")]
         print(f"\n== rtiacq fit on {args.frames} frames of {args.size}x{args.size} "
               f"(decode + fit + model folder) vs decode only; peak RSS {peak_rss_mb():.0f} MiB")
         print("decode_s: sequential read_image of every frame (the baseline); open_s: "
               "MLIC.from_folder alone (threaded decode, for information)")
-        print_table(rows + [best], cols)
+        print_table(rows + [best, med], cols)
+        print("ratios: 'best' = best fit time / best decode time; 'median of runs' = median "
+              "of the per-run ratios (decode and fits measured back to back in each run)")
         limits = {"ptm": 2.0, "lptm": 2.0, "hsh2": 2.0, "hsh3": 2.0, "hsh4": 2.0, "rbf": 3.0,
                   "bilinear": 3.0}
         for m in models:
