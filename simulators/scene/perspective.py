@@ -18,7 +18,7 @@ import numpy as np
 
 from simulators.scene import heightfield
 from simulators.scene.lights import Leds
-from simulators.scene.spheres import SphereGeom, _schlick, pixel_kernel, pixel_to_mm
+from simulators.scene.spheres import SphereGeom, _schlick, pixel_to_mm, splat
 
 
 @dataclass(frozen=True)
@@ -219,7 +219,7 @@ def mirror_point(cam: Pinhole, s: SphereGeom, leds: Leds, i: int):
 
 
 def render_highlight(cam: Pinhole, s: SphereGeom, leds: Leds, i: int, *, supersample: int,
-                     psf_px: float):
+                     psf_px: float, offset_px: tuple[float, float] = (0, 0)):
     """As :func:`simulators.scene.spheres.render_highlight`, through the pinhole."""
     if leds.directions[i][2] <= 0:
         return None
@@ -255,10 +255,4 @@ def render_highlight(cam: Pinhole, s: SphereGeom, leds: Leds, i: int, *, supersa
         return None
     weight = (_schlick(s.material.f0_rgb, cos_in[lit]) * leds.radiance(i) * leds.rgb[i]
               / (ss * ss))
-    margin = int(np.ceil(4 * psf_px)) + 1
-    pu = np.arange(iu - spot - margin, iu + spot + margin + 1)
-    pv = np.arange(iv - spot - margin, iv + spot + margin + 1)
-    ku = pixel_kernel(pu[:, None] - gu[lit][None, :], psf_px)
-    kv = pixel_kernel(pv[:, None] - gv[lit][None, :], psf_px)
-    patch = np.einsum("hs,ws,sc->hwc", kv, ku, weight, optimize=True)
-    return patch, (int(pu[0]), int(pv[0]))
+    return splat(gu[lit], gv[lit], weight, psf_px, offset_px)

@@ -258,9 +258,9 @@ def _sphere_cast_shadows(scene: Scene, i: int, lit: np.ndarray, ldir: np.ndarray
 
 
 def _composite_spheres(scene: Scene, i: int, img: np.ndarray, lit: np.ndarray) -> None:
-    """Paint the spheres into ``img`` (in place) and their attached shadow into ``lit``."""
+    """Paint the sphere bodies into ``img`` (in place) and their attached shadow into ``lit``;
+    the highlights come after the drift (:func:`_add_highlights`)."""
     cfg = scene.config
-    w, h = scene.size_px
     for s in scene.spheres:
         u0, v0, u1, v1 = s.box
         body, _ = spheres.shade_body(s, scene.leds, i, cfg.ambient)
@@ -271,26 +271,35 @@ def _composite_spheres(scene: Scene, i: int, img: np.ndarray, lit: np.ndarray) -
         crop = img[v0:v1, u0:u1]
         crop *= (1 - cov)[..., None]
         crop += body
-        if scene.pinhole is None:
-            hl = spheres.render_highlight(s, scene.leds, i, mm_per_px=cfg.mm_per_px,
-                                          supersample=cfg.highlight_supersample,
-                                          psf_px=cfg.psf_px)
-        else:
-            hl = perspective.render_highlight(scene.pinhole, s, scene.leds, i,
-                                              supersample=cfg.highlight_supersample,
-                                              psf_px=cfg.psf_px)
-        if hl is not None:
-            patch, (pu, pv) = hl
-            a0, b0 = max(pu, 0), max(pv, 0)
-            a1, b1 = min(pu + patch.shape[1], w), min(pv + patch.shape[0], h)
-            if a1 > a0 and b1 > b0:
-                img[b0:b1, a0:a1] += patch[b0 - pv:b1 - pv, a0 - pu:a1 - pu].astype(np.float32)
         # attached shadow on the sphere, at pixel centres
         sm = scene.sphere_mask[v0:v1, u0:u1]
         ldir, _ = light_at(scene.leds, i, scene.points_mm[v0:v1, u0:u1])
         ndl = np.einsum("...k,...k->...", scene.normals[v0:v1, u0:u1], ldir.astype(np.float32))
         lc = lit[v0:v1, u0:u1]
         lc[sm] = (ndl > 0)[sm]
+
+
+def _add_highlights(scene: Scene, i: int, img: np.ndarray, offset_px: tuple[float, float]
+                    ) -> None:
+    """Add every sphere's LED highlight, moved by the frame's drift (in place)."""
+    cfg = scene.config
+    w, h = scene.size_px
+    for s in scene.spheres:
+        if scene.pinhole is None:
+            hl = spheres.render_highlight(s, scene.leds, i, mm_per_px=cfg.mm_per_px,
+                                          supersample=cfg.highlight_supersample,
+                                          psf_px=cfg.psf_px, offset_px=offset_px)
+        else:
+            hl = perspective.render_highlight(scene.pinhole, s, scene.leds, i,
+                                              supersample=cfg.highlight_supersample,
+                                              psf_px=cfg.psf_px, offset_px=offset_px)
+        if hl is None:
+            continue
+        patch, (pu, pv) = hl
+        a0, b0 = max(pu, 0), max(pv, 0)
+        a1, b1 = min(pu + patch.shape[1], w), min(pv + patch.shape[0], h)
+        if a1 > a0 and b1 > b0:
+            img[b0:b1, a0:a1] += patch[b0 - pv:b1 - pv, a0 - pu:a1 - pu].astype(np.float32)
 
 
 def noise_seed(seed: int, i: int) -> int:
@@ -310,6 +319,8 @@ def render_frame_with_mask(scene: Scene, i: int, *, noise: bool | None = None,
     _composite_spheres(scene, i, img, lit)
     du, dv = scene.drift_px[i]
     img = camera.shift_image(img, float(du), float(dv))
+    # highlights are splatted at their drifted position (no resampling of their peaks)
+    _add_highlights(scene, i, img, (float(du), float(dv)))
     if scene.vignetting is not None:
         img *= scene.vignetting[..., None]
     if cfg.noise if noise is None else noise:

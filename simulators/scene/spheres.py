@@ -134,9 +134,11 @@ def _schlick(f0: np.ndarray, cos_t: np.ndarray) -> np.ndarray:
 
 
 def render_highlight(sph: SphereGeom, leds: Leds, i: int, *, mm_per_px: float,
-                     supersample: int, psf_px: float
+                     supersample: int, psf_px: float, offset_px: tuple[float, float] = (0, 0)
                      ) -> tuple[np.ndarray, tuple[int, int]] | None:
     """The LED disc's mirror reflection, blurred and pixel-integrated.
+
+    ``offset_px`` moves it by (du, dv) px exactly (frame drift), without resampling.
 
     Returns
     -------
@@ -184,10 +186,20 @@ def render_highlight(sph: SphereGeom, leds: Leds, i: int, *, mm_per_px: float,
         return None
     mat = sph.material
     weight = (_schlick(mat.f0_rgb, nz[hit]) * leds.radiance(i) * leds.rgb[i]) / (ss * ss)
-    hu, hv = gu[hit], gv[hit]
+    return splat(gu[hit], gv[hit], weight, psf_px, offset_px)
+
+
+def splat(hu: np.ndarray, hv: np.ndarray, weight: np.ndarray, psf_px: float,
+          offset_px: tuple[float, float] = (0, 0)) -> tuple[np.ndarray, tuple[int, int]]:
+    """Sum sub-samples at (hu + du, hv + dv) with weights (S, 3) through PSF ⊛ pixel box.
+
+    Returns the (h, w, 3) float64 patch and its top-left pixel (u0, v0).
+    """
+    hu = hu + float(offset_px[0])
+    hv = hv + float(offset_px[1])
     margin = int(np.ceil(4 * psf_px)) + 1
-    pu = np.arange(iu - spot - margin, iu + spot + margin + 1)
-    pv = np.arange(iv - spot - margin, iv + spot + margin + 1)
+    pu = np.arange(int(np.floor(hu.min())) - margin, int(np.ceil(hu.max())) + margin + 1)
+    pv = np.arange(int(np.floor(hv.min())) - margin, int(np.ceil(hv.max())) + margin + 1)
     ku = pixel_kernel(pu[:, None] - hu[None, :], psf_px)    # (w, S)
     kv = pixel_kernel(pv[:, None] - hv[None, :], psf_px)    # (h, S)
     patch = np.einsum("hs,ws,sc->hwc", kv, ku, weight, optimize=True)
