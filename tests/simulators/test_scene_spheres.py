@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from simulators.scene import SceneConfig, build_scene, render_frame
 from simulators.scene.truth import frame_names, truth_doc
@@ -117,3 +119,30 @@ def test_highlight_centroids_default_scene_full_size():
     cfg = SceneConfig(spheres=4, noise=False)
     worst = _check_highlights(cfg, range(49), 0.05)
     assert worst < 0.05
+
+
+@settings(max_examples=60, deadline=None)
+@given(cu=st.floats(40, 200), cv=st.floats(40, 200), r=st.floats(8, 40),
+       az=st.floats(0, 360), el=st.floats(5, 90), radius=st.one_of(st.none(), st.floats(30, 2000)))
+def test_mirror_point_obeys_the_mirror_law(cu, cv, r, az, el, radius):
+    from simulators.scene.lights import Leds
+    from simulators.scene.spheres import make_sphere, mirror_point
+
+    a, e = np.radians(az), np.radians(el)
+    d = np.array([[np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)]])
+    near = radius is not None
+    leds = Leds("near" if near else "directional", radius or 300.0, 5.0, d,
+                d * (radius or 300.0), np.ones(1), np.ones((1, 3)), ("white",))
+    s = make_sphere((cu, cv), r, "black", size_px=(240, 240), mm_per_px=0.1, supersample=1,
+                    margin_px=0)
+    (u, v), ldir, h = mirror_point(s, leds, 0, mm_per_px=0.1)
+    assert np.linalg.norm(h) == pytest.approx(1, abs=1e-12)
+    np.testing.assert_allclose(h, (ldir + [0, 0, 1]) / np.linalg.norm(ldir + [0, 0, 1]),
+                               atol=1e-9)
+    p = s.center_mm + r * 0.1 * h
+    if near:
+        want = leds.positions_mm[0] - p
+        np.testing.assert_allclose(ldir, want / np.linalg.norm(want), atol=1e-9)
+    else:
+        np.testing.assert_allclose(ldir, d[0], atol=1e-12)
+    assert np.hypot(u - cu, v - cv) <= r * np.sqrt(0.5) + 1e-9  # h within 45° of the view
