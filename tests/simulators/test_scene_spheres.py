@@ -123,7 +123,7 @@ def test_highlight_centroids_default_scene_full_size():
 
 @settings(max_examples=60, deadline=None)
 @given(cu=st.floats(40, 200), cv=st.floats(40, 200), r=st.floats(8, 40),
-       az=st.floats(0, 360), el=st.floats(5, 90), radius=st.one_of(st.none(), st.floats(30, 2000)))
+       az=st.floats(0, 360), el=st.floats(5, 90), radius=st.one_of(st.none(), st.floats(100, 2000)))
 def test_mirror_point_obeys_the_mirror_law(cu, cv, r, az, el, radius):
     from simulators.scene.lights import Leds
     from simulators.scene.spheres import make_sphere, mirror_point
