@@ -51,6 +51,7 @@ class CalibrationOptions:
     max_tilt_deg: float = 50.0
     grid: int = 17
     white: str = "none"
+    white_regions: tuple[tuple[int, int, int, int], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -206,6 +207,51 @@ def _saturated_everywhere(scan: StackScan, sph: Sphere) -> bool:
     sat = native >= 0.98 * scan.full_scale
     frac = sat.reshape(len(native), -1).mean(axis=1)
     return bool(np.all(frac >= 0.5))
+
+
+def _flat_field(scan: StackScan, opt: CalibrationOptions, lf: LightField, positions,
+                directions: np.ndarray, steps: list, tick):
+    """Flat field from white references (calibration.flatfield), into ``lf.intensity``."""
+    rects = [tuple(int(x) for x in r) for r in opt.white_regions]
+    if not rects and opt.white in ("auto", "patches"):
+        from calibration import flatfield
+
+        finder = getattr(flatfield, "find_white_patches", None)
+        if finder is None:
+            steps.append(Step("flat_field", False, f"--white {opt.white}: automatic white-patch "
+                              "detection is not available; pass --white-region x,y,w,h", tick()))
+            return None, lf
+        rects = [tuple(int(x) for x in r) for r in finder(scan)]
+    if not rects:
+        steps.append(Step("flat_field", False, "no white reference (--white none)", tick()))
+        return None, lf
+    from calibration.flatfield import fit_flat_field, intensity_grid, sample_white
+
+    pts = None
+    vals = []
+    for i in range(scan.n_frames):
+        p, v = sample_white(scan.to_linear(scan.gray[i]), rects)
+        pts = p
+        vals.append(v)
+    vals = np.asarray(vals)
+    lit = np.all(np.isfinite(directions), axis=1)
+    dirs = np.where(lit[:, None], directions, np.array([0.0, 0.0, 1.0]))
+    pos = None
+    if positions is not None:
+        pos = positions.positions_px.copy()
+        bad = ~np.all(np.isfinite(pos), axis=1)
+        if bad.any():
+            med = float(np.nanmedian(np.linalg.norm(pos[~bad], axis=1)))
+            pos[bad] = dirs[bad] * med
+    flat = fit_flat_field(vals, pts, scan.size_px, positions_mm=pos,
+                          directions=None if pos is not None else dirs, mm_per_px=1.0)
+    k = intensity_grid(flat, lf.grid_u, lf.grid_v)
+    lf = LightField(lf.frames, lf.grid_u, lf.grid_v, lf.directions, k.astype(np.float32))
+    steps.append(Step("flat_field", True, f"{len(rects)} white region(s), {flat.n_samples} "
+                      f"samples per frame ({flat.n_rejected} rejected), residual RMS "
+                      f"{flat.residual_rms:.4f}", tick()))
+    return {"regions_px": [list(r) for r in rects], "residual_rms": flat.residual_rms,
+            "vignetting_focal_px": flat.focal_px, "samples": flat.n_samples}, lf
 
 
 def worst_frames(names, dirs, unc, fused: FusedLights, flags, *, count: int = 5) -> list[dict]:
@@ -459,11 +505,10 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         lf = LightField.constant(names, fill, scan.size_px, grid=opt.grid)
         steps.append(Step("positions", False, "directional model: lights at infinity", 0.0))
         steps.append(Step("inverse_square", False, "directional model: no falloff", 0.0))
-    steps.append(Step("flat_field", False, "no white reference requested (--white none)"
-                      if opt.white == "none" else
-                      f"--white {opt.white}: flat field not wired in yet", 0.0))
+    flat_doc, lf = _flat_field(scan, opt, lf, positions if model.chosen == "near" else None,
+                               fused.directions, steps, tick)
     steps.append(Step("dark_frame", False, "no dark frame given", 0.0))
-    intensity = {"flat_field": None, "inverse_square": model.chosen == "near",
+    intensity = {"flat_field": flat_doc, "inverse_square": model.chosen == "near",
                  "dark_frame": None}
     return CalibrationResult(
         frames=names, frame_paths=paths, size_px=scan.size_px, spheres=spheres,

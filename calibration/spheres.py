@@ -231,8 +231,8 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
                   kind: str = "black", source: str = "auto", n_rays: int = 360) -> Sphere:
     """Sub-pixel centre and radius from full-resolution crops of the stack's max and median.
 
-    Edge points along ``n_rays`` rays on each statistic; the fit with the smaller standard
-    error wins. Two rounds: ±15 % then ±5 % around the current radius.
+    Edge points along ``n_rays`` rays on each statistic; the median image's fit is kept
+    unless its RMS is more than 1.5× that of the max image's. Two rounds: ±15 % then ±5 % around the current radius.
     """
     box = crop_box(center_px, radius_px, scan.size_px)
     u0, v0 = box[0], box[1]
@@ -248,12 +248,17 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
         for img in images:
             pts, _strength = radial_edge_points(img, c, r, n_rays=n_rays, search=search,
                                                 step_px=0.25)
-            if len(pts) >= 8:
-                fits.append(fit_circle(pts, huber_px=0.5))
-        if not fits:
+            ok = len(pts) >= max(8, n_rays // 2)
+            fits.append(fit_circle(pts, huber_px=0.5) if ok else None)
+        fit_max, fit_med = fits
+        if fit_max is None and fit_med is None:
             break
-        best = min(fits, key=lambda f: f.radius_sigma_px + f.center_sigma_px
-                   + 10.0 * (1.0 - f.n_points / n_rays))
+        # the median image shows the silhouette without the rim reflections of grazing
+        # lights; the max image wins when its rim is markedly more circular
+        if fit_med is None or (fit_max is not None and fit_med.rms_px > 1.5 * fit_max.rms_px):
+            best = fit_max
+        else:
+            best = fit_med
         c = np.array(best.center_px)
         r = best.radius_px
     if best is None:

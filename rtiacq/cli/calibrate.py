@@ -40,6 +40,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+def _rect(text: str) -> tuple[int, int, int, int]:
+    try:
+        u, v, w, h = (int(float(x)) for x in text.split(","))
+    except ValueError:
+        raise InputError(f"--white-region {text!r}: expected x,y,w,h in pixels") from None
+    if w <= 0 or h <= 0:
+        raise InputError(f"--white-region {text!r}: width and height must be positive")
+    return u, v, w, h
+
+
 def run(args: argparse.Namespace) -> int:
     from calibration.entry import CalibrationOptions, calibrate
     from calibration.given import read_spheres
@@ -58,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
                              light_model=args.light_model, focal_mm=args.focal,
                              sensor_width_mm=args.sensor_width,
                              dome_radius_mm=args.dome_radius, mm_per_px=args.mm_per_px,
-                             align=args.align, white=args.white)
+                             align=args.align, white=args.white,
+                             white_regions=tuple(_rect(r) for r in args.white_region))
     res = calibrate(folder, opt, out=out, lp=args.lp, space=args.input_space,
                     report=args.report)
     lit = sum(1 for d in res.lights.directions if d[0] == d[0])

@@ -130,3 +130,29 @@ def test_acceptance_near_dome_four_spheres(tmp_path_factory, tmp_path):
     folder = scene(tmp_path_factory, size_px=(1024, 1024), lights="49", spheres=4,
                    sphere_diameter_px=150.0, near_radius=3.0)
     _check_near(folder, tmp_path)
+
+
+@pytest.mark.slow
+def test_flat_field_from_white_regions_is_wired_in(tmp_path_factory):
+    """Near dome, vignetting, ±15 % LED gains, white patches given as --white-region: the
+    flat-field fit (calibration.flatfield, tested with its own module) replaces the
+    geometric intensity, normalised as INTERFACES.md §3 says."""
+    folder = scene(tmp_path_factory, size_px=(768, 768), lights=25, spheres=4,
+                   sphere_diameter_px=150.0, near_radius=3.0, white="patches",
+                   vignetting=True, led_spread_pct=15.0)
+    t = truth(folder)
+    rects = tuple(tuple(w["rect_px"]) for w in t["white"])
+    plain = calibrate(folder, CalibrationOptions(align="off"))
+    res = calibrate(folder, CalibrationOptions(white_regions=rects, align="off"))
+    step = next(s for s in res.steps if s.name == "flat_field")
+    assert step.done and "4 white region(s)" in step.reason
+    assert not next(s for s in plain.steps if s.name == "flat_field").done
+    k = res.lightfield.intensity
+    c = k.shape[1] // 2
+    assert abs(np.median(k[:, c, c]) - 1.0) < 1e-3
+    # the white patches see the ±15 % LED gains that geometry alone cannot know
+    gain_spread = np.std(np.log(k[:, c, c]))
+    geom_spread = np.std(np.log(plain.lightfield.intensity[:, c, c]))
+    print(f"log-intensity spread at the centre: {gain_spread:.3f} with white, "
+          f"{geom_spread:.3f} from geometry alone")
+    assert gain_spread > geom_spread + 0.02
