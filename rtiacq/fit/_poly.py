@@ -61,7 +61,8 @@ def fit_polynomial(stack: Stack, lights: FitLights, *, label: str,
     if lrgb:
         chroma_sink = chroma_sink or ArraySink((H, W, 3))
     counter = ClipCounter()
-    sq, cnt = 0.0, 0
+    sq, cnt, loo_sq = 0.0, 0, 0.0
+    lev = np.clip(np.sum(design * pseudo_inverse(design).T, axis=1), 0.0, 1.0 - 1e-9)
     rows = band_rows(n, W, budget_mb=budget_mb)
     for v0, v1, X in prepared_bands(stack, lights, fit_space=fit_space, rows=rows,
                                     counter=counter):
@@ -89,7 +90,11 @@ def fit_polynomial(stack: Stack, lights: FitLights, *, label: str,
                         chroma if lrgb else None)
         sq += float(np.sum(res * res))
         cnt += res.size
+        if not lights.per_pixel:   # closed-form leave-one-out residual r_i / (1 − h_i)
+            loo = res / (1.0 - lev)[:, None, None]
+            loo_sq += float(np.sum(loo * loo))
     rms = float(np.sqrt(sq / max(cnt, 1)))
+    counter.loo_rms = float(np.sqrt(loo_sq / max(cnt, 1))) if not lights.per_pixel else None
     return (sink.result(), chroma_sink.result() if lrgb else None, rms, cond, counter)
 
 

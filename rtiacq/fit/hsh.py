@@ -34,4 +34,5 @@ def fit_hsh(stack: Stack, lights: FitLights, *, terms: int = 9, fit_space: str =
                  size_px=tuple(int(s) for s in stack.size_px), residual_rms=rms,
                  conditioning=cond, per_pixel_lights=lights.per_pixel,
                  info={"lights": lights.describe(), "clipped_values": clip.clipped,
+                       "loo_rms_closed_form": clip.loo_rms,
                        "seconds": time.perf_counter() - t0, "rtiacq_version": __version__})

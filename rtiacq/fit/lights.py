@@ -81,7 +81,10 @@ class FitLights:
         return bool(self._flags.get("intensity", False))
 
     def describe(self) -> dict[str, Any]:
-        return {"per_pixel_directions": self.per_pixel, "intensity_factors": self.has_intensity}
+        import hashlib
+        h = hashlib.sha1(np.round(self.directions, 6).tobytes()).hexdigest()[:16]
+        return {"per_pixel_directions": self.per_pixel, "intensity_factors": self.has_intensity,
+                "light_set_sha1": h}
 
 
 def interp_grid_rows(values: np.ndarray, grid_u: np.ndarray, grid_v: np.ndarray,
@@ -114,6 +117,7 @@ class ClipCounter:
 
     clipped: int = 0
     total: int = 0
+    loo_rms: float | None = None
 
 
 def prepared_bands(stack: Stack, lights: FitLights, *, fit_space: str, rows: int,

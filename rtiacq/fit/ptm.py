@@ -50,4 +50,5 @@ def fit_ptm(stack: Stack, lights: FitLights, *, lrgb: bool = False, fit_space: s
                  size_px=tuple(int(s) for s in stack.size_px), residual_rms=rms,
                  conditioning=cond, per_pixel_lights=lights.per_pixel,
                  info={"lights": lights.describe(), "clipped_values": clip.clipped,
+                       "loo_rms_closed_form": clip.loo_rms,
                        "seconds": time.perf_counter() - t0, "rtiacq_version": __version__})

@@ -137,3 +137,19 @@ def test_synthrti_hsh_matches_documented_psnr(terms, shared_data) -> None:
         ev = evaluate_model(m, [test.frame(i, space="srgb") for i in range(test.n_frames)],
                             tl.directions, test.names)
     assert ev.mean_psnr_db == pytest.approx({4: 38.0, 9: 46.4, 16: 50.9}[terms], abs=0.15)
+
+
+def test_closed_form_leave_one_out_rms(dome49) -> None:
+    """model.info's closed-form LOO RMS equals refitting without each light (row 0 sampled)."""
+    rng = np.random.default_rng(5)
+    X = rng.uniform(0.2, 0.8, size=(49, 3, 4, 3))
+    m = fit_ptm(_stack(X), FitLights(dome49))
+    A = ptm_basis(dome49)
+    errs = []
+    for i in range(49):
+        keep = np.arange(49) != i
+        c = np.linalg.lstsq(A[keep], X[keep, 0].reshape(48, -1), rcond=None)[0]
+        errs.append(X[i, 0].reshape(-1) - A[i] @ c)
+    explicit = float(np.sqrt(np.mean(np.square(errs))))
+    assert m.info["loo_rms_closed_form"] == pytest.approx(explicit, rel=1e-4)
+    assert len(m.info["lights"]["light_set_sha1"]) == 16
