@@ -82,10 +82,11 @@ def add_noise(img: np.ndarray, *, full_well_e: float, read_noise_e: float,
     cv2.setRNGSeed(int(seed) & 0x7FFFFFFF)
     cv2.randn(z, 0.0, 1.0)
     z = z.reshape(img.shape)
-    var = np.maximum(img, np.float32(0))
-    var *= np.float32(1.0 / full_well_e)
-    var += np.float32((read_noise_e / full_well_e) ** 2)
-    np.sqrt(var, out=var)
-    var *= z
-    var += img
-    return var
+    x = img.reshape(img.shape[0], -1)       # one channel: scalars apply to every value
+    var = cv2.max(x, 0.0)
+    cv2.multiply(var, 1.0 / full_well_e, dst=var)
+    cv2.add(var, (read_noise_e / full_well_e) ** 2, dst=var)
+    cv2.sqrt(var, dst=var)
+    cv2.multiply(var, z.reshape(x.shape), dst=var)
+    cv2.add(var, x, dst=var)
+    return var.reshape(img.shape)

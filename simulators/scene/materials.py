@@ -118,8 +118,10 @@ def specular_term(sp: SpecularSetup, n_dot_l: np.ndarray, n_dot_h: np.ndarray,
     base *= nl / (nl * (f32(1) - sp.k) + sp.k + f32(1e-12))
     base *= sp.c
     fres = (f32(1) - np.clip(v_dot_h, 0, 1)) ** 5
+    if np.ndim(fres) == 0 and sp.f0.ndim == 1:
+        from simulators.scene._fastops import map_times_vec
+        return map_times_vec(base, sp.f0 + (f32(1) - sp.f0) * f32(fres))
     if np.ndim(fres) == 0:
-        fvec = sp.f0 + (f32(1) - sp.f0) * f32(fres)
-        return base[..., None] * fvec
+        return base[..., None] * (sp.f0 + (f32(1) - sp.f0) * f32(fres))
     fres = np.asarray(fres, np.float32)[..., None]
     return base[..., None] * (sp.f0 + (f32(1) - sp.f0) * fres)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from simulators.scene import camera, heightfield, layout, perspective, shadows, spheres
+from simulators.scene import _fastops, camera, heightfield, layout, perspective, shadows, spheres
 from simulators.scene.config import SceneConfig, validate
 from simulators.scene.lights import Leds, light_at, make_leds
 from simulators.scene.materials import (
@@ -202,7 +202,7 @@ def _shade_plane(scene: Scene, i: int, shadows_on: bool) -> tuple[np.ndarray, np
         if cfg.sphere_shadows:
             _sphere_cast_shadows(scene, i, lit, ldir)
     ndl_lit = np.where(lit, ndl, np.float32(0))
-    shade = scene.plane_albedo * ndl_lit[..., None]
+    shade = _fastops.times_map(scene.plane_albedo, ndl_lit)
     if scene.specular is not None:
         if scene.view is not None:
             hv = ldir + scene.view
@@ -219,15 +219,12 @@ def _shade_plane(scene: Scene, i: int, shadows_on: bool) -> tuple[np.ndarray, np
             hv /= np.linalg.norm(hv)
             ndh = n @ hv
             vdh = float(hv[2])
-        shade += specular_term(scene.specular, ndl_lit, ndh, vdh)
-    rgb = leds.rgb[i].astype(np.float32)
+        cv2.add(shade, specular_term(scene.specular, ndl_lit, ndh, vdh), dst=shade)
+    rgb = leds.rgb[i].astype(np.float64)
     if leds.near:
-        shade *= k[..., None]
-        shade *= rgb
-        img = shade
+        img = _fastops.scale_channels(_fastops.times_map(shade, k), rgb)
     else:
-        shade *= np.float32(k) * rgb
-        img = shade
+        img = _fastops.scale_channels(shade, float(np.float32(k)) * rgb)
     if cfg.ambient:
         img += np.float32(cfg.ambient) * scene.plane_albedo
     return img.astype(np.float32, copy=False), lit
@@ -322,7 +319,7 @@ def render_frame_with_mask(scene: Scene, i: int, *, noise: bool | None = None,
     # highlights are splatted at their drifted position (no resampling of their peaks)
     _add_highlights(scene, i, img, (float(du), float(dv)))
     if scene.vignetting is not None:
-        img *= scene.vignetting[..., None]
+        img = _fastops.times_map(img, scene.vignetting)
     if cfg.noise if noise is None else noise:
         img = camera.add_noise(img, full_well_e=cfg.full_well_e, read_noise_e=cfg.read_noise_e,
                                seed=noise_seed(cfg.seed, i))

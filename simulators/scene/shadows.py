@@ -169,6 +169,13 @@ def sphere_shadow(points_mm: np.ndarray, centre_mm: np.ndarray, radius_mm: float
 
     ``points_mm`` (..., 3), ``light_dirs`` (3,) or (..., 3) unit vectors.
     """
+    c = np.asarray(centre_mm, np.float64)
+    if np.ndim(light_dirs) == 1:     # one direction: two mat-vec products, no (…, 3) temporaries
+        ld = np.asarray(light_dirs, np.float64)
+        oc_l = np.float32(c @ ld) - points_mm @ ld.astype(np.float32)
+        oc2 = (np.float32(c @ c) - 2 * (points_mm @ c.astype(np.float32))
+               + np.einsum("...k,...k->...", points_mm, points_mm))
+        return (oc_l > 0) & (oc2 - oc_l * oc_l < np.float32(radius_mm * radius_mm))
     oc = (np.asarray(centre_mm, np.float32) - points_mm)
     tc = np.einsum("...k,...k->...", oc, np.broadcast_to(light_dirs, oc.shape))
     d2 = np.einsum("...k,...k->...", oc, oc) - tc * tc
