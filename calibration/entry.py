@@ -27,6 +27,8 @@ from calibration.near import (
 from calibration.reflection import (
     direction_uncertainty_deg,
     directions_orthographic,
+    directions_perspective,
+    focal_px_from_mm,
     sphere_normals,
 )
 from calibration.scan import StackScan, scan_frames
@@ -416,6 +418,9 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
                           tick()))
 
     # --- per-sphere directions
+    f_px = None
+    if opt.focal_mm and opt.sensor_width_mm:
+        f_px = focal_px_from_mm(opt.focal_mm, opt.sensor_width_mm, scan.size_px[0])
     dirs = np.full((s_count, n, 3), np.nan)
     unc = np.full((s_count, n), np.inf)
     normals = np.full((s_count, n, 3), np.nan)
@@ -426,7 +431,11 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
             continue
         pos = np.array([h.position_px for h in hl if h.position_px is not None])
         pos = pos - shifts[ok]
-        dirs[k, ok] = directions_orthographic(s.center_px, s.radius_px, pos)
+        if f_px is not None:
+            dirs[k, ok] = directions_perspective(s.center_px, s.radius_px, pos,
+                                                 size_px=scan.size_px, f_px=f_px)
+        else:
+            dirs[k, ok] = directions_orthographic(s.center_px, s.radius_px, pos)
         normals[k, ok] = sphere_normals(s.center_px, s.radius_px, pos)
         sig = np.array([h.sigma_px for h in hl if h.position_px is not None])
         unc[k, ok] = direction_uncertainty_deg(
@@ -439,11 +448,10 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     n_found = int(np.isfinite(dirs[..., 0]).sum())
     steps.append(Step("highlights", True, f"{n_found} of {s_count * n} sphere-frame highlights "
                       f"located (search disc tilt ≤ {opt.max_tilt_deg:g}°)", t_hl + tick()))
-    if opt.focal_mm and opt.sensor_width_mm:
-        notes.append("perspective reflection is not implemented yet; orthographic used")
-    steps.append(Step("perspective", False, "orthographic reflection (no focal length given)"
-                      if not (opt.focal_mm and opt.sensor_width_mm) else
-                      "perspective model not implemented yet: orthographic used", 0.0))
+    steps.append(Step("perspective", f_px is not None,
+                      f"pinhole reflection, focal {f_px:.1f} px from --focal {opt.focal_mm:g} mm "
+                      f"and --sensor-width {opt.sensor_width_mm:g} mm" if f_px is not None else
+                      "orthographic reflection (no focal length given)", 0.0))
 
     # --- flags, fusion, model
     flags: list[list[str]] = [[] for _ in range(n)]

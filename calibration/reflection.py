@@ -107,3 +107,57 @@ def direction_uncertainty_deg(center_px, radius_px: float, highlights_px, *,
     dl_dr = np.einsum("nij,nj->ni", jac, -off / radius_px)
     var = var + radius_sigma_px ** 2 * np.einsum("ni,ni->n", dl_dr, dl_dr)
     return np.degrees(np.sqrt(var))
+
+
+def focal_px_from_mm(focal_mm: float, sensor_width_mm: float, width_px: int) -> float:
+    """Focal length in pixels: ``f_px = f_mm · W / w_sensor`` (§1d)."""
+    return float(focal_mm) * float(width_px) / float(sensor_width_mm)
+
+
+def _rays(u, v, principal_px, f_px: float) -> np.ndarray:
+    u = np.asarray(u, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    d = np.stack([(u - principal_px[0]) / f_px, -(v - principal_px[1]) / f_px,
+                  -np.ones_like(u)], axis=-1)
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def directions_perspective(center_px, radius_px: float, highlights_px, *,
+                           size_px: tuple[int, int], f_px: float) -> np.ndarray:
+    """Light directions from highlights with a pinhole camera (§1d).
+
+    The camera looks along −z from the origin; pixel rays are
+    ``normalize((u − c_u)/f, −(v − c_v)/f, −1)``. The sphere (radius 1) is placed on the ray
+    through the fitted centre at distance ``1/sin α``, α the half-angle subtended by the rim
+    across the radial direction; each highlight ray is intersected with it (nearer root), the
+    view vector reflected about the normal. Reduces to :func:`directions_orthographic` as
+    ``f_px → ∞``.
+
+    Returns
+    -------
+    (N, 3) float64 unit vectors (x right, y up, z toward the camera).
+    """
+    w, h = size_px
+    pp = ((w - 1) / 2.0, (h - 1) / 2.0)
+    cu, cv = float(center_px[0]), float(center_px[1])
+    radial = np.array([cu - pp[0], cv - pp[1]])
+    nr = np.linalg.norm(radial)
+    t = np.array([-radial[1], radial[0]]) / nr if nr > 1e-9 else np.array([1.0, 0.0])
+    a = _rays(cu + radius_px * t[0], cv + radius_px * t[1], pp, f_px)
+    b = _rays(cu - radius_px * t[0], cv - radius_px * t[1], pp, f_px)
+    half = 0.5 * np.arccos(np.clip(float(a @ b), -1.0, 1.0))
+    wdir = _rays(cu, cv, pp, f_px)
+    centre = wdir / np.sin(half)
+    hl = np.asarray(highlights_px, dtype=np.float64).reshape(-1, 2)
+    d = _rays(hl[:, 0], hl[:, 1], pp, f_px)
+    dc = d @ centre
+    # stable forms: disc = 1 − |d × C|², nearer root t = (|C|² − 1) / (d·C + √disc)
+    cross = np.cross(d, centre[None, :])
+    disc = 1.0 - np.sum(cross * cross, axis=1)
+    tt = (centre @ centre - 1.0) / (dc + np.sqrt(np.clip(disc, 0.0, None)))
+    p = tt[:, None] * d
+    n = p - centre
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    view = -d
+    lt = 2.0 * np.sum(n * view, axis=1, keepdims=True) * n - view
+    return lt / np.linalg.norm(lt, axis=1, keepdims=True)

@@ -64,3 +64,27 @@ def test_uncertainty_matches_worked_values():
     radial_10 = np.degrees(2 * 0.5 / (r * np.cos(np.radians(40))))
     tangential_10 = np.degrees(2 * np.cos(np.radians(40)) * 0.5 / r)
     assert abs(u[2] - np.hypot(radial_10, tangential_10)) < 0.01
+
+
+def test_perspective_tends_to_orthographic_and_is_exact_on_axis():
+    from calibration.reflection import directions_perspective
+
+    c, r = (700.0, 300.0), 60.0
+    d = _dirs(30, seed=5)
+    h = highlights_from_directions(c, r, d)
+    ortho = directions_orthographic(c, r, h)
+    errs = [angle_max(directions_perspective(c, r, h, size_px=(1001, 601), f_px=f), ortho)
+            for f in (1e3, 1e4, 1e7)]
+    assert errs[0] > errs[1] > errs[2] and errs[2] < 0.01
+    # a sphere on the optical axis: its centre pixel reflects the camera itself
+    on = directions_perspective((500.0, 300.0), r, [(500.0, 300.0)], size_px=(1001, 601),
+                                f_px=800.0)
+    np.testing.assert_allclose(on[0], [0, 0, 1], atol=1e-12)
+    # an off-axis sphere seen by a short lens: the camera's own reflection sits toward the
+    # principal point, so the orthographic formula is off by degrees there
+    near = directions_perspective(c, r, [c], size_px=(1001, 601), f_px=800.0)
+    assert angle_max(near, directions_orthographic(c, r, [c])) > 5.0
+
+
+def angle_max(a, b):
+    return float(np.degrees(np.arccos(np.clip((np.asarray(a) * np.asarray(b)).sum(1), -1, 1))).max())
