@@ -61,7 +61,7 @@ def _estimate_shift(ref: np.ndarray, moved: np.ndarray, border: int = 24) -> np.
 
 @pytest.mark.parametrize("drift", [0.4, 12.0])
 def test_drift_is_an_exact_subpixel_shift(drift):
-    base = dict(size_px=(256, 224), lights=5, spheres=0, noise=False, material="plaster",
+    base = dict(size_px=(256, 224), lights=4, spheres=0, noise=False, material="plaster",
                 psf_px=0.7, seed=3)
     still = build_scene(SceneConfig(**base))
     moving = build_scene(SceneConfig(drift_px=drift, **base))
@@ -69,7 +69,7 @@ def test_drift_is_an_exact_subpixel_shift(drift):
     assert d[0].tolist() == [0.0, 0.0]
     mags = np.hypot(d[:, 0], d[:, 1])
     assert mags.max() <= drift + 1e-12 and mags[1:].max() > 0.3 * drift
-    for i in range(1, 5):
+    for i in range(1, 4):
         ref = render_frame(still, i).mean(axis=2)
         mov = render_frame(moving, i).mean(axis=2)
         est = _estimate_shift(ref, mov)

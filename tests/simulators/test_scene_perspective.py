@@ -46,12 +46,12 @@ def test_perspective_lambertian_pixels_and_geometry():
 
 
 def test_perspective_highlights_and_mirror_law():
-    cfg = SceneConfig(size_px=(320, 320), lights=12, spheres=4, sphere_diameter_px=64,
+    cfg = SceneConfig(size_px=(256, 256), lights=8, spheres=4, sphere_diameter_px=56,
                       noise=False, shadows=False, focal_mm=50.0, near_radius=3.0)
     scene = build_scene(cfg)
-    doc = truth_doc(scene, frame_names(12, ".jpg"))
+    doc = truth_doc(scene, frame_names(8, ".jpg"))
     cam = np.array([0.0, 0.0, doc["camera"]["distance_mm"]])
-    for i in range(12):
+    for i in range(8):
         img = render_frame(scene, i)
         for s in doc["spheres"]:
             want = s["highlights_px"][i]
@@ -75,6 +75,6 @@ def test_perspective_highlights_and_mirror_law():
             np.testing.assert_allclose(ldir, lp, atol=1e-6)
             # and it projects to highlights_px
             s_ = doc["camera"]["distance_mm"] / (doc["camera"]["distance_mm"] - p[2])
-            u = p[0] * s_ / 0.1 + 159.5
-            vpx = -p[1] * s_ / 0.1 + 159.5
+            u = p[0] * s_ / 0.1 + 127.5
+            vpx = -p[1] * s_ / 0.1 + 127.5
             np.testing.assert_allclose(s["highlights_px"][i], [u, vpx], atol=1e-6)

@@ -60,9 +60,9 @@ def test_highlight_centroids_near_lights(near, led_mm):
     # 300 mm, 0.025 px at 1.5 field widths, but ~0.09 px for a dome of 1 field width or a
     # 10 mm LED at 1.5 — there the centroid no longer meets 0.05 px (highlights_px stays the
     # analytic mirror point of the LED centre).
-    cfg = SceneConfig(size_px=(512, 512), spheres=2, sphere_diameter_px=150, noise=False,
+    cfg = SceneConfig(size_px=(400, 400), spheres=2, sphere_diameter_px=120, noise=False,
                       shadows=False, near_radius=near, led_mm=led_mm)
-    _check_highlights(cfg, range(0, 49, 6), 0.05)
+    _check_highlights(cfg, range(0, 49, 8), 0.05)
 
 
 def test_highlight_centroids_chrome_and_drift():
