@@ -39,6 +39,28 @@ def _transformed(X: np.ndarray, T: np.ndarray | None, ops: np.ndarray | None,
     return np.ascontiguousarray(np.moveaxis(y.reshape(-1, h * w, 3), 1, 0)).reshape(h * w, -1)
 
 
+def _sampled_rows(stack: Stack, lights: FitLights, *, fit_space: str, n_samples: int
+                  ) -> np.ndarray | None:
+    """Evenly spaced whole rows (about ``n_samples`` pixels) read straight from an in-memory
+    stack's native frames, as float32 (N, rows, W, 3) in the fit space; None when the stack
+    is on disk or per-pixel corrections apply (then pass 1 reads every band)."""
+    if (lights.per_pixel or lights.has_intensity or not hasattr(stack, "native")
+            or getattr(stack, "on_disk", True) or not hasattr(stack, "encoding")):
+        return None
+    from rtiacq.core.imageio import to_float
+
+    W, H = (int(s) for s in stack.size_px)
+    nrows = int(min(H, max(1, -(-n_samples // W))))
+    rows = np.unique(np.round(np.linspace(0, H - 1, nrows)).astype(np.intp))
+    X = np.stack([to_float(np.asarray(stack.native(i))[rows], stack.encoding, space=fit_space)
+                  for i in range(lights.n)]).astype(np.float32, copy=False)
+    if X.shape[0] != lights.n:
+        return None
+    if not np.all(np.isfinite(X)):
+        raise FitError("sample values contain NaN or inf; check the input frames")
+    return X
+
+
 def fit_pca(stack: Stack, lights: FitLights, *, planes: int, fit_space: str,
             resample: np.ndarray | None = None, resample_fn=None, n_samples: int = 40_000,
             seed: int = 0, sink: CoeffSink | None = None, budget_mb: float = 256.0):
@@ -66,9 +88,14 @@ def fit_pca(stack: Stack, lights: FitLights, *, planes: int, fit_space: str,
     shift = None          # provisional mean: products in float32 stay well conditioned
     count = 0
     counter = ClipCounter()
-    for v0, v1, X in prepared_bands(stack, lights, fit_space=fit_space, rows=rows,
-                                    counter=counter):
-        sel = np.nonzero(rng.random((v1 - v0) * W) < frac)[0]
+    fast = _sampled_rows(stack, lights, fit_space=fit_space, n_samples=n_samples)
+    source = ([(0, fast.shape[1], fast)] if fast is not None else
+              prepared_bands(stack, lights, fit_space=fit_space, rows=rows, counter=counter))
+    for v0, v1, X in source:
+        if fast is not None:
+            sel = np.arange((v1 - v0) * W)
+        else:
+            sel = np.nonzero(rng.random((v1 - v0) * W) < frac)[0]
         if sel.size == 0:
             continue
         if ops is not None:
@@ -97,14 +124,16 @@ def fit_pca(stack: Stack, lights: FitLights, *, planes: int, fit_space: str,
     E *= np.sign(E[np.arange(planes), np.argmax(np.abs(E), axis=1)])[:, None]
     sink = sink or ArraySink((H, W, planes, 1))
     E32 = E.astype(np.float32)
+    E2 = np.ascontiguousarray(np.moveaxis(E32.reshape(planes, D, 3), 2, 1)).reshape(3 * planes, D)
     off = (E @ mu).astype(np.float32)
     sq, cnt = 0.0, 0
     for v0, v1, X in prepared_bands(stack, lights, fit_space=fit_space, rows=rows):
         h = v1 - v0
         if ops is None and resample is None:
-            # q = E·(b − μ), one multiply: (M, 3N) @ (3N, P)
-            Xt = np.ascontiguousarray(np.moveaxis(X.reshape(n, h * W, 3), 2, 1)).reshape(3 * n, -1)
-            q = E32 @ Xt - off[:, None]                                 # (M, P)
+            # q = E·(b − μ) without transposing the band: (3M, N) @ (N, 3P), keep the
+            # matching colour of each (m, c) row and 3p + c column
+            Y = (E2 @ X.reshape(n, -1)).reshape(planes, 3, h * W, 3)
+            q = Y[:, 0, :, 0] + Y[:, 1, :, 1] + Y[:, 2, :, 2] - off[:, None]  # (M, P)
             sub = np.moveaxis(X[:, ::_RES_ROWS].reshape(n, -1, 3), 1, 0)
             vec_sub = sub.reshape(-1, 3 * n)
         else:
