@@ -83,3 +83,15 @@ def test_coin_two_spheres_within_1_5_degrees(coin):
         _report(f"coin, sphere {s.id} alone", angle_deg(res.sphere_directions[k], ref), ref)
     mean = _report("coin, fused", angle_deg(res.lights.directions, ref), ref)
     assert mean <= 1.5
+
+
+def test_coin_leave_one_out_hsh3_with_our_lights_at_least_as_good(coin):
+    """Better lights relight better: LOO HSH3 (frames /4, 6 held out, 8-bit sRGB PSNR)."""
+    from rtiacq.bench.calibrate import loo_rows
+    from rtiacq.core.inputs import find_input
+
+    found = find_input(coin)
+    res = calibrate(coin, CalibrationOptions(align="off"))
+    rows = {r["lights"]: r for r in loo_rows(found, res)}
+    print({k: round(v["mean_psnr_db"], 3) for k, v in rows.items()})
+    assert rows["rtiacq"]["mean_psnr_db"] >= rows["info.json"]["mean_psnr_db"]
