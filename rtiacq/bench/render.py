@@ -24,9 +24,8 @@ from rtiacq.bench._timing import peak_rss_mb, print_table
 
 
 def _centroid(img: np.ndarray, uv, half: int = 7) -> tuple[float, float]:
-    lum = img.mean(axis=2).astype(np.float64)
     u0, v0 = int(round(uv[0])) - half, int(round(uv[1])) - half
-    win = lum[v0:v0 + 2 * half + 1, u0:u0 + 2 * half + 1]
+    win = img[v0:v0 + 2 * half + 1, u0:u0 + 2 * half + 1].mean(axis=2).astype(np.float64)
     bg = np.median(win)
     thr = bg + 0.02 * (win.max() - bg)
     wgt = np.where(win > thr, win - thr, 0.0)
@@ -35,13 +34,29 @@ def _centroid(img: np.ndarray, uv, half: int = 7) -> tuple[float, float]:
 
 
 class _Clock:
+    """Wall and CPU seconds; can be paused (``with clock.paused():``) and resumed."""
+
+    def __init__(self):
+        self.wall = self.cpu = 0.0
+
     def __enter__(self):
         self.w, self.c = time.perf_counter(), time.process_time()
         return self
 
     def __exit__(self, *exc):
-        self.wall = time.perf_counter() - self.w
-        self.cpu = time.process_time() - self.c
+        self.wall += time.perf_counter() - self.w
+        self.cpu += time.process_time() - self.c
+
+    def paused(self):
+        clock = self
+
+        class _Pause:
+            def __enter__(self):
+                clock.__exit__()
+
+            def __exit__(self, *exc):
+                clock.__enter__()
+        return _Pause()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -66,23 +81,27 @@ def main(argv: list[str] | None = None) -> int:
     cfg = SceneConfig(size_px=(size, size), lights=lights if lights == "49" else int(lights),
                       spheres=args.spheres, sphere_diameter_px=150 * size / 1024,
                       near_radius=args.near, noise=True, shadows=True)
-    with _Clock() as tb:
+    tb = _Clock()
+    with tb:
         scene = build_scene(cfg)
     n = scene.n_frames
     fmp = n * size * size / 1e6
     truth = sphere_truth(scene)
     worst = 0.0
-    with _Clock() as tr:
+    tr = _Clock()
+    with tr:
         for i in range(n):
             img, _ = render_frame_with_mask(scene, i)
             encode_frame(img, "jpg")
-            for s in truth:
-                want = s["highlights_px"][i]
-                got = _centroid(img, want)
-                worst = max(worst, float(np.hypot(got[0] - want[0], got[1] - want[1])))
+            with tr.paused():   # the error measurement is not timed
+                for s in truth:
+                    want = s["highlights_px"][i]
+                    got = _centroid(img, want)
+                    worst = max(worst, float(np.hypot(got[0] - want[0], got[1] - want[1])))
     tmp = tempfile.TemporaryDirectory(prefix="rtiacq-bench-render-")
     out = Path(args.out) if args.out else Path(tmp.name) / "sim"
-    with _Clock() as ts:
+    ts = _Clock()
+    with ts:
         simulate(cfg, out)
     paths = [out / "frames" / name for name in frame_names(n, cfg.extension)]
     dec = decode_seconds(paths, repeat=2)
