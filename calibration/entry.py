@@ -54,6 +54,7 @@ class CalibrationOptions:
     grid: int = 17
     white: str = "none"
     white_regions: tuple[tuple[int, int, int, int], ...] = ()
+    dark_frame: str | None = None
 
 
 @dataclass(frozen=True)
@@ -116,6 +117,41 @@ def _frame_source(mlic):
     if enc is None:
         enc = read_image(paths[0]).encoding
     return [p.name for p in paths], [str(p) for p in paths], reader, enc
+
+
+def _with_dark(names, paths, reader, encoding, dark):
+    """Drop the dark frame from the stack (when it is one of the frames) and subtract it,
+    in linear light, from every frame the reader returns."""
+    from rtiacq.core.colour import linear_to_srgb, srgb_to_linear
+    from rtiacq.core.imageio import read_image
+
+    dp = Path(dark)
+    idx = [i for i, p in enumerate(paths) if Path(p).name == dp.name]
+    if not dp.is_file() and idx:
+        dp = Path(paths[idx[0]])
+    elif not dp.is_file() and paths and (Path(paths[0]).parent / dark).is_file():
+        dp = Path(paths[0]).parent / dark  # a name in the input folder
+    d = read_image(dp).pixels
+    full = 255.0 if d.dtype == np.uint8 else 65535.0
+
+    def lin(a):
+        x = a.astype(np.float32) / np.float32(full)
+        return srgb_to_linear(x).astype(np.float32) if encoding == "srgb" else x
+
+    d_lin = lin(d)
+    keep = [i for i in range(len(paths)) if i not in idx]
+
+    def sub_reader(k: int) -> np.ndarray:
+        a = reader(keep[k])
+        if a.shape != d.shape:
+            raise CalibrationError(f"dark frame {dp.name} is {d.shape[1]}x{d.shape[0]}, the "
+                                   f"frames {a.shape[1]}x{a.shape[0]}", path=dp)
+        x = np.clip(lin(a) - d_lin, 0.0, 1.0)
+        if encoding == "srgb":
+            x = linear_to_srgb(x)
+        return np.round(x * full).astype(a.dtype)
+
+    return [names[i] for i in keep], [paths[i] for i in keep], sub_reader, dp.name
 
 
 def _timed(fn, *args):
@@ -349,6 +385,10 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     notes: list[str] = []
     tick = _Timer()
     names, paths, reader, encoding = _frame_source(mlic)
+    dark_name = None
+    if opt.dark_frame:
+        names, paths, reader, dark_name = _with_dark(names, paths, reader, encoding,
+                                                     opt.dark_frame)
     n = len(names)
     if n < 2:
         raise CalibrationError(f"{n} frame(s): calibration needs a stack of frames")
@@ -515,9 +555,11 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         steps.append(Step("inverse_square", False, "directional model: no falloff", 0.0))
     flat_doc, lf = _flat_field(scan, opt, lf, positions if model.chosen == "near" else None,
                                fused.directions, steps, tick)
-    steps.append(Step("dark_frame", False, "no dark frame given", 0.0))
+    steps.append(Step("dark_frame", dark_name is not None,
+                      f"{dark_name} subtracted in linear light from every frame before any "
+                      "measurement" if dark_name else "no dark frame given (--dark)", 0.0))
     intensity = {"flat_field": flat_doc, "inverse_square": model.chosen == "near",
-                 "dark_frame": None}
+                 "dark_frame": dark_name}
     return CalibrationResult(
         frames=names, frame_paths=paths, size_px=scan.size_px, spheres=spheres,
         highlights=all_hl, sphere_directions=dirs, sphere_uncertainty_deg=unc, lights=fused,

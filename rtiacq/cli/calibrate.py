@@ -27,7 +27,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--mm-per-px", type=float, default=None, metavar="F")
     p.add_argument("--white", choices=["auto", "none", "patches"], default="none")
     p.add_argument("--white-region", action="append", default=[], metavar="x,y,w,h")
-    p.add_argument("--white-frames", default=None, metavar="DIR")
+    p.add_argument("--white-frames", default=None, metavar="DIR",
+                   help="separate white-target frames (not available yet)")
     p.add_argument("--dark", default=None, metavar="FRAME")
     p.add_argument("--align", choices=["auto", "off", "translation", "affine"], default="auto")
     p.add_argument("--lp", default=None, help="light file naming the frames (optional)")
@@ -61,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else folder / "calibrated"
     if args.write_stack:
         raise InputError("--write-stack is not available yet; run without it")
+    if args.white_frames:
+        raise InputError("--white-frames is not available yet; use --white-region x,y,w,h")
     spheres = None
     if args.spheres != "auto":
         spheres = read_spheres(args.spheres)
@@ -69,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
                              sensor_width_mm=args.sensor_width,
                              dome_radius_mm=args.dome_radius, mm_per_px=args.mm_per_px,
                              align=args.align, white=args.white,
-                             white_regions=tuple(_rect(r) for r in args.white_region))
+                             white_regions=tuple(_rect(r) for r in args.white_region),
+                             dark_frame=args.dark)
     res = calibrate(folder, opt, out=out, lp=args.lp, space=args.input_space,
                     report=args.report)
     lit = sum(1 for d in res.lights.directions if d[0] == d[0])

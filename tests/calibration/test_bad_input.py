@@ -119,3 +119,24 @@ def test_good_run_writes_every_output_and_a_summary(sim, tmp_path, capsys):
     assert all(s["reason"] for s in doc["steps"])
     assert len(doc["lights"]) == 25 and len(doc["highlights"]) == 50
     assert len(doc["alignment"]["measured_drift_px"]) == 25
+
+
+def test_dark_frame_is_left_out_and_subtracted(sim, tmp_path, capsys):
+    src = tmp_path / "in"
+    shutil.copytree(sim / "frames", src)
+    first = cv2.imread(str(sorted(src.glob("*.jpg"))[0]))
+    cv2.imwrite(str(src / "zz_dark.png"), np.full_like(first, 12))
+    out = tmp_path / "cal"
+    rc = main(["calibrate", str(src), "--out", str(out), "--dark", "zz_dark.png",
+               "--align", "off"])
+    assert rc == 0
+    doc = json.loads((out / "calibration.json").read_text())
+    assert doc["intensity"]["dark_frame"] == "zz_dark.png"
+    assert len(doc["lights"]) == 25
+    step = next(s for s in doc["steps"] if s["name"] == "dark_frame")
+    assert step["done"] and "linear" in step["reason"]
+    t = json.loads((sim / "truth" / "truth.json").read_text())
+    true = np.array([led["direction"] for led in t["lights"]["leds"]])
+    est = np.array([lt["direction"] for lt in doc["lights"]])
+    err = np.degrees(np.arccos(np.clip((est * true).sum(1), -1, 1)))
+    assert err.mean() <= 0.3
