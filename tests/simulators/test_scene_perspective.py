@@ -4,10 +4,10 @@ sit at the mirror point where the normal bisects the light and the (per-point) v
 from __future__ import annotations
 
 import numpy as np
+from _scene_measure import highlight_centroid
 
 from simulators.scene import SceneConfig, build_scene, render_frame
 from simulators.scene.truth import frame_names, truth_doc
-from tests.simulators.test_scene_spheres import highlight_centroid
 
 
 def _camera_points(doc, depth):

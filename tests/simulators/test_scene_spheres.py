@@ -4,27 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _scene_measure import highlight_centroid
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from simulators.scene import SceneConfig, build_scene, render_frame
 from simulators.scene.truth import frame_names, truth_doc
-
-
-def highlight_centroid(img: np.ndarray, guess_uv, *, half: int = 7) -> tuple[float, float]:
-    """Intensity-weighted centroid of the pixels above a threshold over the dark sphere.
-
-    The threshold is the window's median (the sphere body) plus 2 % of the peak above it.
-    """
-    lum = img.mean(axis=2).astype(np.float64)
-    u0, v0 = int(round(guess_uv[0])) - half, int(round(guess_uv[1])) - half
-    win = lum[v0:v0 + 2 * half + 1, u0:u0 + 2 * half + 1]
-    bg = np.median(win)
-    thr = bg + 0.02 * (win.max() - bg)
-    wgt = np.where(win > thr, win - thr, 0.0)
-    vv, uu = np.mgrid[0:win.shape[0], 0:win.shape[1]]
-    s = wgt.sum()
-    return u0 + float((wgt * uu).sum() / s), v0 + float((wgt * vv).sum() / s)
 
 
 def _check_highlights(cfg: SceneConfig, frames, tol_px: float) -> float:
