@@ -102,29 +102,40 @@ def locate_highlight(y: np.ndarray, disc: np.ndarray, *, saturated_level: float,
 
 
 def find_highlights(scan: StackScan, sphere: Sphere, *, max_tilt_deg: float = 50.0,
-                    saturated_fraction: float = 0.98,
-                    shadow_fraction: float = 0.03) -> list[Highlight]:
+                    saturated_fraction: float = 0.98, shadow_fraction: float = 0.03,
+                    offsets_px: np.ndarray | None = None) -> list[Highlight]:
     """Highlights of one sphere in every frame of the scan.
 
     A frame whose disc peak is below ``shadow_fraction`` of the brightest highlight of the
-    stack (or below 8 noise sigmas above the disc median) is in shadow.
+    stack (or below 8 noise sigmas above the disc median) is in shadow. ``offsets_px``
+    (N, 2): where the sphere sits in each frame relative to ``sphere.center_px`` (drift);
+    positions are returned in each frame's own pixels.
     """
-    box = crop_box(sphere.center_px, sphere.radius_px, scan.size_px, margin=1.05)
-    u0, v0, u1, v1 = box
-    cu, cv = sphere.center_px[0] - u0, sphere.center_px[1] - v0
-    vv, uu = np.mgrid[0:v1 - v0, 0:u1 - u0]
-    rho = np.hypot(uu - cu, vv - cv) / sphere.radius_px
-    disc = rho <= np.sin(np.radians(max_tilt_deg))
-    native = scan.crop_stack(box)
-    peak_native = native.reshape(len(native), -1)[:, disc.ravel()].max(axis=1)
+    n = scan.n_frames
+    offs = np.zeros((n, 2)) if offsets_px is None else np.asarray(offsets_px, np.float64)
+    tilt = np.sin(np.radians(max_tilt_deg))
+    crops = []
+    for i in range(n):
+        c = (sphere.center_px[0] + offs[i, 0], sphere.center_px[1] + offs[i, 1])
+        u0, v0, u1, v1 = crop_box(c, sphere.radius_px, scan.size_px, margin=1.05)
+        vv, uu = np.mgrid[0:v1 - v0, 0:u1 - u0]
+        disc = np.hypot(uu - (c[0] - u0), vv - (c[1] - v0)) <= tilt * sphere.radius_px
+        nat = scan.gray[i, v0:v1, u0:u1]
+        crops.append((nat, disc, u0, v0))
+    dtype = scan.gray.dtype
+    peak_native = np.array([nat[disc].max() if disc.any() else 0 for nat, disc, _, _ in crops],
+                           dtype=dtype)
     sat_level = float(scan.to_linear(np.array([int(np.ceil(saturated_fraction * scan.full_scale))],
-                                               dtype=native.dtype))[0])
-    peaks = scan.to_linear(peak_native.astype(native.dtype))
+                                               dtype=dtype))[0])
+    peaks = scan.to_linear(peak_native)
     shadow = shadow_fraction * float(peaks.max())
     out = []
-    for i in range(len(native)):
-        y = scan.to_linear(native[i])
-        r = locate_highlight(y, disc, saturated_level=sat_level, shadow_level=shadow)
+    for i, (nat, disc, u0, v0) in enumerate(crops):
+        if not disc.any():
+            out.append(Highlight(sphere.id, i, None, False, True, float("inf"), 0.0, 0.0))
+            continue
+        r = locate_highlight(scan.to_linear(nat), disc, saturated_level=sat_level,
+                             shadow_level=shadow)
         pos = None if r["position"] is None else (r["position"][0] + u0, r["position"][1] + v0)
         out.append(Highlight(sphere.id, i, pos, bool(r["saturated"]), pos is None,
                              float(r["sigma"]), float(r["spread"]), float(r["peak"]),
