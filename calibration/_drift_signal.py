@@ -5,8 +5,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-_LOG_EPS_FRACTION = 0.02  # eps of log(Y + eps), as a fraction of the median luminance
-_CLIP_PERCENTILE = 99.0  # gradient magnitudes above this percentile are clipped
+_EPS_FRACTION = 0.02  # offset of the local-mean normalisation, fraction of the median luminance
+_CLIP_PERCENTILE = 90.0  # gradient magnitudes above this percentile are clipped (shadow rims)
+_LOCAL_SIGMA_PX = 30.0  # Gaussian of the local mean that normalises the gradient
 
 
 def luminance(img: np.ndarray) -> np.ndarray:
@@ -21,7 +22,13 @@ def luminance(img: np.ndarray) -> np.ndarray:
 
 def gradient_image(img: np.ndarray, *, sigma_px: float = 1.5,
                    eps: float | None = None) -> np.ndarray:
-    """Light-robust matching signal: |∇ log(Y + eps)| after a Gaussian blur, clipped.
+    """Light-robust matching signal: |∇(G_σ * Y)| / (local mean of Y + eps), clipped.
+
+    Dividing by a broad local mean (Gaussian of 30 px) removes the light's smooth falloff
+    and level, yet keeps the gradient linear in Y over a feature: a groove lit from one side
+    gives an odd profile whose gradient magnitude stays symmetric about the groove (a log
+    would skew it toward the shadowed side and bias the match). Clipping at the 90th
+    percentile keeps cast-shadow rims and highlights from dominating.
 
     Parameters
     ----------
@@ -30,27 +37,31 @@ def gradient_image(img: np.ndarray, *, sigma_px: float = 1.5,
     sigma_px : float
         Gaussian blur before differentiation, pixels.
     eps : float, optional
-        Offset inside the log; default 2 % of the median luminance.
+        Offset of the local mean; default 2 % of the median luminance.
 
     Returns
     -------
     (H, W) float32
-        Gradient magnitude clipped at its 99th percentile, scaled to a unit maximum.
+        Normalised gradient magnitude, clipped, scaled to a unit maximum.
     """
     y = np.maximum(luminance(img), np.float32(0))
     if eps is None:
         med = float(np.median(y[::4, ::4]))
-        eps = max(med * _LOG_EPS_FRACTION, 1e-6 * max(float(y.max()), 1e-12), 1e-12)
-    ly = np.log(y + np.float32(eps))
-    if sigma_px > 0:
-        ly = cv2.GaussianBlur(ly, (0, 0), sigma_px, borderType=cv2.BORDER_REFLECT101)
+        eps = max(med * _EPS_FRACTION, 1e-6 * max(float(y.max()), 1e-12), 1e-12)
+    ly = cv2.GaussianBlur(y, (0, 0), sigma_px, borderType=cv2.BORDER_REFLECT101) \
+        if sigma_px > 0 else y
     gx = cv2.Sobel(ly, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
     gy = cv2.Sobel(ly, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
+    local = cv2.GaussianBlur(y, (0, 0), _LOCAL_SIGMA_PX, borderType=cv2.BORDER_REFLECT101)
+    inv = np.float32(1) / (local + np.float32(eps))
+    gx *= inv
+    gy *= inv
     mag = cv2.magnitude(gx, gy)
     top = float(np.percentile(mag[::2, ::2], _CLIP_PERCENTILE))
     if top <= 0:
         return np.zeros_like(mag)
     np.minimum(mag, np.float32(top), out=mag)
+    mag = cv2.GaussianBlur(mag, (0, 0), 1.0, borderType=cv2.BORDER_REFLECT101)  # smooth the clip
     mag *= np.float32(1.0 / top)
     return mag
 
@@ -67,51 +78,48 @@ def shift_back(img: np.ndarray, du: float, dv: float) -> np.ndarray:
     """Resample ``img`` so that its content at ``(u + du, v + dv)`` moves to ``(u, v)``."""
     m = np.float32([[1, 0, du], [0, 1, dv]])
     return cv2.warpAffine(img, m, (img.shape[1], img.shape[0]),
-                          flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP,
+                          flags=cv2.INTER_LANCZOS4 | cv2.WARP_INVERSE_MAP,
                           borderMode=cv2.BORDER_REFLECT101)
-
-
-def _lk_step(ref: np.ndarray, gx: np.ndarray, gy: np.ndarray, img: np.ndarray,
-             w: np.ndarray) -> tuple[float, float]:
-    """Gauss–Newton translation step for ``img(p + d) ≈ a·ref(p) + b`` (gain and offset free)."""
-    sw = float(w.sum())
-    r = ref - np.float32((ref * w).sum() / sw)
-    t = img - np.float32((img * w).sum() / sw)
-    gain = float((r * t * w).sum()) / max(float((r * r * w).sum()), 1e-20)
-    if gain <= 0:
-        return float("nan"), float("nan")
-    err = t - np.float32(gain) * r
-    a11 = float((gx * gx * w).sum()) * gain
-    a12 = float((gx * gy * w).sum()) * gain
-    a22 = float((gy * gy * w).sum()) * gain
-    b1 = -float((gx * err * w).sum())
-    b2 = -float((gy * err * w).sum())
-    det = a11 * a22 - a12 * a12
-    if not det > 1e-12 * max(a11 * a22, 1e-30):
-        return float("nan"), float("nan")
-    return (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
 
 
 def refine_shift(ref: np.ndarray, img: np.ndarray, window: np.ndarray, *,
                  lk_iterations: int = 3) -> tuple[float, float, float]:
-    """Sub-pixel shift of ``img``'s content against ``ref``'s (same size, small shift).
+    """Sub-pixel shift of ``img``'s content against ``ref``'s (same size, shift ≪ size).
 
-    Phase correlation, re-centred twice on its own estimate (its centroid is least biased
-    near zero shift), then Lucas–Kanade steps on the same signal.
+    Phase correlation for the peak, then the phase-slope fit of :func:`phase_slope_shift`
+    (no resampling, so no interpolation bias); ``lk_iterations`` caps its iterations.
+    Returns ``(du, dv, response)``.
     """
     du, dv, resp = phase_shift(ref, img, window)
-    for _ in range(2):
-        eu, ev, _r = phase_shift(ref, shift_back(img, du, dv), window)
-        du, dv = du + eu, dv + ev
-        if abs(eu) < 1e-3 and abs(ev) < 1e-3:
-            break
-    gx = cv2.Sobel(ref, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
-    gy = cv2.Sobel(ref, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
-    for _ in range(lk_iterations):
-        eu, ev = _lk_step(ref, gx, gy, shift_back(img, du, dv), window)
-        if not (np.isfinite(eu) and np.isfinite(ev)) or abs(eu) > 1 or abs(ev) > 1:
-            break
-        du, dv = du + eu, dv + ev
-        if abs(eu) < 1e-3 and abs(ev) < 1e-3:
-            break
+    du, dv = phase_slope_shift(ref, img, window, du, dv, iterations=max(1, lk_iterations),
+                               max_frequency=0.2)
     return du, dv, resp
+
+
+def phase_slope_shift(ref: np.ndarray, img: np.ndarray, window: np.ndarray,
+                      du: float, dv: float, *, iterations: int = 3,
+                      max_frequency: float = 0.25) -> tuple[float, float]:
+    """Refine a shift by fitting the slope of the cross-power spectrum's phase.
+
+    Exact for a pure sub-pixel shift (no resampling): with ``C = F(img)·conj(F(ref))``,
+    ``arg C(ω) = −ω·d``; the weighted least-squares slope over frequencies up to
+    ``max_frequency`` cycles/px (weights ``|C|``) is taken around the current estimate.
+    """
+    h, w = ref.shape
+    fa = np.fft.rfft2((ref - ref.mean()) * window)
+    fb = np.fft.rfft2((img - img.mean()) * window)
+    c = fb * np.conj(fa)
+    wu = 2 * np.pi * np.fft.rfftfreq(w)[None, :] * np.ones((h, 1))
+    wv = 2 * np.pi * np.fft.fftfreq(h)[:, None] * np.ones((1, wu.shape[1]))
+    sel = (np.hypot(wu, wv) < 2 * np.pi * max_frequency) & (np.hypot(wu, wv) > 0)
+    cu, cv_, cc = wu[sel], wv[sel], c[sel]
+    wt = np.abs(cc)
+    a = np.stack([cu, cv_], axis=1)
+    m = (a * wt[:, None]).T @ a
+    for _ in range(iterations):
+        ph = np.angle(cc * np.exp(1j * (cu * du + cv_ * dv)))
+        e = np.linalg.solve(m, (a * wt[:, None]).T @ (-ph))
+        du, dv = du + float(e[0]), dv + float(e[1])
+        if abs(e[0]) < 1e-4 and abs(e[1]) < 1e-4:
+            break
+    return du, dv

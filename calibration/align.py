@@ -12,10 +12,18 @@ keeps the graph connected, and the absolute drifts are the robust least-squares 
 all those pairwise shifts with frame 1 fixed (CALIBRATION.md §3: chaining along neighbours
 instead of matching everything to one frame, but without the error build-up of a chain).
 
-The signal is the gradient magnitude of the log luminance after a Gaussian blur, clipped at
-its 99th percentile (highlights and shadow rims cannot dominate). A pairwise shift is phase
-correlation of the whole working crops (any shift up to the margin), then phase correlation
-re-centred on the estimate and Lucas–Kanade steps on the windowed crops (sub-pixel).
+The signal is the gradient magnitude of the luminance divided by a broad local mean, clipped
+at its 90th percentile (see :func:`gradient_image`). A pairwise shift is phase correlation
+of the whole working crops (any shift up to the margin), then a fit of the slope of the
+cross-power spectrum's phase (exact for a sub-pixel shift: no resampling, no interpolation
+bias). With light directions, :meth:`DriftEstimator.solve` can also refine the result
+against each frame's leave-one-out PTM prediction (``calibration._drift_model``).
+
+Limits (measured, tests/calibration/test_align.py): on a textured relief lit from the 49
+SynthRTI directions the error is ≤ 0.12 px (mean 0.04); on the simulator's untextured stone
+relief, frames at 10° elevation are matched with a light-dependent bias of up to ~1 px,
+since a shading feature appears displaced toward or away from its light; no pairwise match
+of differently lit images can tell that from a drift.
 
 Streaming: :meth:`DriftEstimator.add` takes each frame as it is decoded and keeps only the
 small working crop of its signal (default a central square of 192 px plus the margin, at full
@@ -30,7 +38,14 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from calibration._drift_signal import gradient_image, phase_shift, refine_shift
+from calibration._drift_model import refine_with_model
+from calibration._drift_signal import (
+    _LOCAL_SIGMA_PX,
+    gradient_image,
+    luminance,
+    phase_shift,
+    refine_shift,
+)
 
 __all__ = ["DriftEstimator", "DriftResult", "gradient_image", "measure_drift"]
 
@@ -86,7 +101,7 @@ class DriftEstimator:
 
     def __init__(self, size_px: tuple[int, int], *, region: tuple[int, int, int, int] | None = None,
                  window_px: int = 192, max_drift_px: float = 24.0, sigma_px: float = 1.5,
-                 neighbours: int = 3) -> None:
+                 neighbours: int = 6) -> None:
         w, h = (int(size_px[0]), int(size_px[1]))
         self.size_px = (w, h)
         self.margin = int(np.ceil(max_drift_px)) + 2
@@ -105,8 +120,10 @@ class DriftEstimator:
         self.region_px = (u0, v0, rw, rh)
         self.sigma_px = float(sigma_px)
         self.neighbours = int(neighbours)
+        self.lk_iterations = 3
         self._crops: list[np.ndarray] = []
         self._tiny: list[np.ndarray] = []
+        self._lum: list[np.ndarray] = []
         self._win = cv2.createHanningWindow((rw, rh), cv2.CV_32F)
         self._cwin = cv2.createHanningWindow((rw + 2 * m, rh + 2 * m), cv2.CV_32F)
 
@@ -129,7 +146,7 @@ class DriftEstimator:
                              f"expected {self.size_px[0]}x{self.size_px[1]}")
         u0, v0, rw, rh = self.region_px
         m = self.margin
-        pad = int(np.ceil(3 * self.sigma_px)) + 2
+        pad = int(np.ceil(3 * max(self.sigma_px, _LOCAL_SIGMA_PX))) + 2
         w, h = self.size_px
         a0, b0 = max(0, u0 - m - pad), max(0, v0 - m - pad)
         a1, b1 = min(w, u0 + rw + m + pad), min(h, v0 + rh + m + pad)
@@ -137,6 +154,8 @@ class DriftEstimator:
         crop = np.ascontiguousarray(sig[v0 - m - b0:v0 - m - b0 + rh + 2 * m,
                                         u0 - m - a0:u0 - m - a0 + rw + 2 * m])
         self._crops.append(crop)
+        lum = luminance(a[v0 - m:v0 + rh + m, u0 - m:u0 + rw + m])
+        self._lum.append(np.ascontiguousarray(lum))
         tw, th = max(8, crop.shape[1] // _TINY_FACTOR), max(8, crop.shape[0] // _TINY_FACTOR)
         self._tiny.append(cv2.resize(crop, (tw, th), interpolation=cv2.INTER_AREA))
 
@@ -186,14 +205,19 @@ class DriftEstimator:
         _u0, _v0, rw, rh = self.region_px
         wi = ci[m:m + rh, m:m + rw]
         wj = np.ascontiguousarray(cj[m + kv:m + kv + rh, m + ku:m + ku + rw])
-        wi = np.ascontiguousarray(wi)
-        ru, rv, resp = refine_shift(wi, wj, self._win)
-        # symmetric: also j against i; halves the bias of resampling only one side
-        bu, bv, _r = refine_shift(wj, wi, self._win)
-        return ku + 0.5 * (ru - bu), kv + 0.5 * (rv - bv), resp
+        ru, rv, resp = refine_shift(np.ascontiguousarray(wi), wj, self._win,
+                                    lk_iterations=self.lk_iterations)
+        return ku + ru, kv + rv, resp
 
-    def solve(self) -> DriftResult:
+    def solve(self, *, directions: np.ndarray | None = None) -> DriftResult:
         """Drift of every added frame relative to the first.
+
+        Parameters
+        ----------
+        directions : (N, 3) float, optional
+            Light direction per frame (nominal or calibrated). With them, the graph's
+            solution is refined against each frame's leave-one-out PTM prediction, which
+            removes the light-dependent bias of matching differently lit frames.
 
         Returns
         -------
@@ -203,6 +227,7 @@ class DriftEstimator:
         if n == 0:
             raise ValueError("no frames added")
         pairs = self._choose_pairs()
+        self.lk_iterations = 3
         meas = np.array([self._pair_shift(int(i), int(j)) for i, j in pairs]).reshape(-1, 3)
         d, resp = meas[:, :2], np.clip(meas[:, 2], 1e-3, None)
         shifts = np.zeros((n, 2))
@@ -220,6 +245,11 @@ class DriftEstimator:
                 resid[f] = float(np.sqrt(np.mean(r[sel] ** 2))) if sel.any() else 0.0
                 conf[f] = float(resp[sel].max()) if sel.any() else 0.0
             conf[0] = 1.0
+        if directions is not None and n >= 8:  # the graph only needs to be within ~1 px
+            u0, v0, rw, rh = self.region_px
+            shifts, last = refine_with_model(self._lum, shifts, np.asarray(directions),
+                                             margin=self.margin, size=(rw, rh))
+            resid = np.maximum(resid * 0, last)
         return DriftResult(shifts, conf, resid, pairs, self.region_px)
 
 
@@ -234,8 +264,8 @@ def _solve_graph(n: int, pairs: np.ndarray, d: np.ndarray, w: np.ndarray) -> np.
 
 
 def measure_drift(frames: Iterable[np.ndarray], *, region: tuple[int, int, int, int] | None = None,
-                  window_px: int = 192, max_drift_px: float = 24.0,
-                  neighbours: int = 3) -> DriftResult:
+                  window_px: int = 192, max_drift_px: float = 24.0, neighbours: int = 6,
+                  directions: np.ndarray | None = None) -> DriftResult:
     """Drift of every frame relative to frame 1 (INTERFACES.md §2 sign).
 
     Parameters
@@ -258,4 +288,4 @@ def measure_drift(frames: Iterable[np.ndarray], *, region: tuple[int, int, int, 
         est.add(a)
     if est is None:
         raise ValueError("no frames given")
-    return est.solve()
+    return est.solve(directions=directions)

@@ -1,0 +1,115 @@
+"""Private: refine drifts by matching each frame against the stack's own relighting model.
+
+Frames lit from different directions do not look alike, and on a relief every shading
+feature appears displaced toward or away from the light by an amount that depends on the
+light: a shift measured between two differently lit frames is biased (≈ 0.1–1 px on the
+simulated relief at grazing light). Given the lights, the stack itself predicts how each
+frame should look: a per-pixel PTM fitted to the other frames (leave-one-out, closed form
+through the hat matrix) and evaluated at that frame's light. The frame is then matched to
+its prediction, which has the same lighting, so the bias goes. Iterate: re-align the crops,
+re-fit, re-match.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from calibration._drift_signal import shift_back
+
+
+def robust_lk_shift(pred: np.ndarray, img: np.ndarray, window: np.ndarray, *,
+                    iterations: int = 6) -> tuple[float, float]:
+    """Shift of ``img``'s content against ``pred`` (same lighting), robust to outliers.
+
+    Gauss–Newton on ``img(p + d) ≈ g·pred(p) + c`` (linearised as
+    ``g·pred + c + g·∇pred·d``) with Cauchy weights on the residual, so cast shadows,
+    highlights and anything else the prediction misses fade out.
+
+    Returns
+    -------
+    (du, dv) : float
+    """
+    gx = cv2.Sobel(pred, cv2.CV_32F, 1, 0, ksize=3, scale=0.125).ravel()
+    gy = cv2.Sobel(pred, cv2.CV_32F, 0, 1, ksize=3, scale=0.125).ravel()
+    a = np.stack([pred.ravel(), np.ones(pred.size, np.float32), gx, gy], axis=1)
+    w0 = window.ravel().astype(np.float32)
+    du = dv = 0.0
+    ww = w0
+    for it in range(iterations):
+        y = shift_back(img, du, dv).ravel()
+        for _k in range(2 if it == 0 else 1):
+            aw = a * ww[:, None]
+            m = (aw.T @ a).astype(np.float64)
+            sol = np.linalg.solve(m + 1e-12 * np.trace(m) * np.eye(4),
+                                  (aw.T @ y).astype(np.float64))
+            r = y - a @ sol.astype(np.float32)
+            sig = 1.4826 * float(np.median(np.abs(r[::7]))) + 1e-12
+            ww = w0 / (1.0 + (r / np.float32(2.0 * sig)) ** 2)
+        g = sol[0]
+        if not g > 0:
+            break
+        eu, ev = -sol[2] / g, -sol[3] / g
+        if not (np.isfinite(eu) and np.isfinite(ev)) or abs(eu) > 2 or abs(ev) > 2:
+            break
+        du, dv = du + eu, dv + ev
+        if abs(eu) < 1e-3 and abs(ev) < 1e-3:
+            break
+    return du, dv
+
+
+def _ptm_basis(directions: np.ndarray) -> np.ndarray:
+    d = np.asarray(directions, np.float64)
+    lu, lv = d[:, 0], d[:, 1]
+    return np.column_stack([lu * lu, lv * lv, lu * lv, lu, lv, np.ones(len(d))])
+
+
+def _aligned(crop: np.ndarray, shift: np.ndarray, margin: int, size: tuple[int, int]
+             ) -> np.ndarray:
+    """The window of ``crop`` that shows frame 1's region, for a frame drifted by ``shift``."""
+    m = np.float32([[1, 0, margin + shift[0]], [0, 1, margin + shift[1]]])
+    return cv2.warpAffine(crop, m, size, flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP,
+                          borderMode=cv2.BORDER_REFLECT101)
+
+
+def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions: np.ndarray,
+                      *, margin: int, size: tuple[int, int], iterations: int = 4,
+                      blur_px: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Refined drifts (N, 2) relative to frame 1, and each frame's last correction (N,) px.
+
+    Parameters
+    ----------
+    crops : list of (h + 2m, w + 2m) float32
+        Luminance crops of each frame around the working region (margin ``m``).
+    shifts_px : (N, 2)
+        Starting drifts (within about a pixel).
+    directions : (N, 3)
+        Light direction per frame (nominal or calibrated; a degree off does not matter).
+    margin : int
+    size : (w, h) of the working region.
+    """
+    n = len(crops)
+    s = np.asarray(shifts_px, np.float64).copy()
+    b = _ptm_basis(directions)
+    pinv = np.linalg.pinv(b)
+    hat = b @ pinv
+    hdiag = np.clip(np.diag(hat), 0.0, 0.95)
+    w, h = size
+    win = cv2.createHanningWindow((w, h), cv2.CV_32F)
+    blurred = [cv2.GaussianBlur(c, (0, 0), blur_px) if blur_px > 0 else c for c in crops]
+    last = np.zeros(n)
+    for _ in range(iterations):
+        stack = np.stack([_aligned(c, s[i], margin, (w, h)) for i, c in enumerate(blurred)])
+        flat = stack.reshape(n, -1).astype(np.float64)
+        fitted = hat @ flat
+        corr = np.zeros((n, 2))
+        for i in range(n):
+            pred = ((fitted[i] - hdiag[i] * flat[i]) / (1.0 - hdiag[i])).reshape(h, w)
+            du, dv = robust_lk_shift(pred.astype(np.float32), stack[i], win)
+            corr[i] = (du, dv)
+        s += corr
+        s -= s[0]
+        last = np.linalg.norm(corr - corr[0], axis=1)
+        if last.max() < 2e-3:
+            break
+    return s, last
