@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -56,11 +55,14 @@ def make_frames(folder: Path, width: int, height: int, *, n: int = 49, seed: int
     albedo = np.stack([0.55 + 0.25 * np.sin(9 * x + 2 * y), 0.45 + 0.2 * np.cos(7 * y),
                        0.35 + 0.15 * np.sin(5 * (x + y))], axis=-1).astype(np.float32)
     names = []
+    # linear → 8-bit sRGB through a 4096-entry table (exact to the 8-bit output step)
+    lut = np.round(linear_to_srgb(np.linspace(0.0, 1.0, 4096)) * 255).astype(np.uint8)
+    alb = (albedo * 0.9 * 4095).astype(np.float32)
     for i, d in enumerate(L):
         shade = np.clip(nrm @ d.astype(np.float32), 0, None)
-        img = linear_to_srgb(np.clip(albedo * shade[..., None] * 0.9, 0, 1))
+        idx = (alb * shade[..., None]).astype(np.uint16)
         name = f"image{i + 1:02d}.jpg"
-        write_image(folder / name, img, quality=95)
+        write_image(folder / name, lut[idx], quality=95)
         names.append(name)
     write_lp(folder / "lights.lp", names, L)
     return folder
@@ -92,17 +94,41 @@ def fit_once(folder: Path, model: str, out: Path) -> float:
     return time.perf_counter() - t0
 
 
+_CHILD = """
+import sys
+from rtiacq.cli import main
+rc = main(sys.argv[1:])
+hwm = 0.0
+try:
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            hwm = float(line.split()[1]) / 1024.0
+except OSError:
+        hwm = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+print(f"VmHWM_MiB {hwm:.1f}", file=sys.stderr)
+sys.exit(rc)
+"""
+
+
 def fit_child(folder: Path, model: str, out: Path, max_memory: str) -> tuple[float, float, int]:
-    """Run ``rtiacq fit`` in a child process; returns (seconds, child peak RSS MiB, rc)."""
-    code = ("import sys; from rtiacq.cli import main; sys.exit(main(sys.argv[1:]))")
-    cmd = [sys.executable, "-c", code, "fit", str(folder), "--model", model, "--out", str(out),
-           "--max-memory", max_memory, "-q"]
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    """Run ``rtiacq fit`` in a child process; returns (seconds, child peak RSS MiB, rc).
+
+    The peak is the child's own ``VmHWM`` (high-water mark of its address space after exec);
+    ``getrusage`` is not used because Linux carries the forked copy of the parent's RSS
+    across ``execve`` into ``ru_maxrss``.
+    """
+    cmd = [sys.executable, "-c", _CHILD, "fit", str(folder), "--model", model, "--out",
+           str(out), "--max-memory", max_memory, "-q"]
     t0 = time.perf_counter()
-    rc = subprocess.run(cmd, env={**os.environ}, check=False).returncode
+    proc = subprocess.run(cmd, env={**os.environ}, check=False, capture_output=True, text=True)
     sec = time.perf_counter() - t0
-    after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return sec, max(after, before) / 1024.0, rc
+    hwm = float("nan")
+    for line in proc.stderr.splitlines():
+        if line.startswith("VmHWM_MiB"):
+            hwm = float(line.split()[1])
+        else:
+            print(line, file=sys.stderr)
+    return sec, hwm, proc.returncode
 
 
 def main(argv: list[str] | None = None) -> int:
