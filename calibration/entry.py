@@ -247,19 +247,40 @@ def _saturated_everywhere(scan: StackScan, sph: Sphere) -> bool:
     return bool(np.all(frac >= 0.5))
 
 
+def _auto_white(scan: StackScan, spheres: list[Sphere], finder) -> list[tuple]:
+    """White rectangles in full-resolution pixels, found on the reduced mean image with the
+    spheres masked out."""
+    mean = scan.reduced.mean(axis=0)
+    h, w = mean.shape
+    vv, uu = np.mgrid[0:h, 0:w]
+    excl = np.zeros((h, w), bool)
+    for s in spheres:
+        c = (np.asarray(s.center_px) - scan.offset_px) / scan.scale
+        excl |= np.hypot(uu - c[0], vv - c[1]) <= 1.2 * s.radius_px / scan.scale
+    out = []
+    for u0, v0, rw, rh in finder(mean, exclude=excl):
+        k = scan.scale
+        out.append((int(u0 * k + k - 1), int(v0 * k + k - 1), int(rw * k - 2 * (k - 1)),
+                    int(rh * k - 2 * (k - 1))))
+    return [r for r in out if r[2] > 2 and r[3] > 2]
+
+
 def _flat_field(scan: StackScan, opt: CalibrationOptions, lf: LightField, positions,
-                directions: np.ndarray, steps: list, tick):
+                directions: np.ndarray, steps: list, tick, spheres=()):
     """Flat field from white references (calibration.flatfield), into ``lf.intensity``."""
     rects = [tuple(int(x) for x in r) for r in opt.white_regions]
     if not rects and opt.white in ("auto", "patches"):
-        from calibration import flatfield
-
-        finder = getattr(flatfield, "find_white_patches", None)
-        if finder is None:
+        try:
+            from calibration.white import find_white_references
+        except ImportError:
             steps.append(Step("flat_field", False, f"--white {opt.white}: automatic white-patch "
                               "detection is not available; pass --white-region x,y,w,h", tick()))
             return None, lf
-        rects = [tuple(int(x) for x in r) for r in finder(scan)]
+        rects = _auto_white(scan, spheres, find_white_references)
+        if not rects:
+            steps.append(Step("flat_field", False, f"--white {opt.white}: no matte white "
+                              "reference found in the mean image; pass --white-region", tick()))
+            return None, lf
     if not rects:
         steps.append(Step("flat_field", False, "no white reference (--white none)", tick()))
         return None, lf
@@ -554,7 +575,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         steps.append(Step("positions", False, "directional model: lights at infinity", 0.0))
         steps.append(Step("inverse_square", False, "directional model: no falloff", 0.0))
     flat_doc, lf = _flat_field(scan, opt, lf, positions if model.chosen == "near" else None,
-                               fused.directions, steps, tick)
+                               fused.directions, steps, tick, spheres=spheres)
     steps.append(Step("dark_frame", dark_name is not None,
                       f"{dark_name} subtracted in linear light from every frame before any "
                       "measurement" if dark_name else "no dark frame given (--dark)", 0.0))

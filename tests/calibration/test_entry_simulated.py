@@ -156,3 +156,20 @@ def test_flat_field_from_white_regions_is_wired_in(tmp_path_factory):
     print(f"log-intensity spread at the centre: {gain_spread:.3f} with white, "
           f"{geom_spread:.3f} from geometry alone")
     assert gain_spread > geom_spread + 0.02
+
+
+@pytest.mark.slow
+def test_white_auto_finds_the_patches(tmp_path_factory):
+    folder = scene(tmp_path_factory, size_px=(768, 768), lights=25, spheres=4,
+                   sphere_diameter_px=150.0, near_radius=3.0, white="patches",
+                   vignetting=True, led_spread_pct=15.0)
+    pytest.importorskip("calibration.white")
+    t = truth(folder)
+    res = calibrate(folder, CalibrationOptions(white="auto", align="off"))
+    found = res.intensity["flat_field"]["regions_px"]
+    assert len(found) == len(t["white"])
+    for w in t["white"]:
+        u0, v0, rw, rh = w["rect_px"]
+        best = min(found, key=lambda r: abs(r[0] - u0) + abs(r[1] - v0))
+        assert abs(best[0] - u0) <= 2 and abs(best[1] - v0) <= 2
+        assert abs(best[2] - rw) <= 4 and abs(best[3] - rh) <= 4
