@@ -557,6 +557,12 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         pos_fill[~lit] = np.array([0.0, 0.0, 1.0]) * float(np.nanmedian(
             np.linalg.norm(pos_fill[lit], axis=1)))
         lf = near_lightfield(names, pos_fill, scan.size_px, grid=opt.grid)
+        if mm is None and opt.dome_radius_mm:
+            # the LEDs sit on the dome: its radius in mm over the median distance in px
+            med_px = float(np.nanmedian(np.linalg.norm(positions.positions_px[ok], axis=1)))
+            mm = float(opt.dome_radius_mm) / med_px
+            notes.append(f"scale {mm:.5f} mm/px from --dome-radius {opt.dome_radius_mm:g} mm "
+                         f"and the median light distance {med_px:.1f} px")
         steps.append(Step("positions", True, f"{int(ok.sum())} light positions by least-squares "
                           f"ray intersection over {s_count} spheres (median conditioning "
                           f"{float(np.nanmedian(positions.conditioning[ok])):.3g})", tick()))

@@ -28,6 +28,9 @@ def _check_directional(folder, tmp_path, *, mean_deg=0.3, max_deg=1.0):
     print(f"directional: mean {err.mean():.3f}°, max {err.max():.3f}° over {len(err)} lights")
     assert np.isfinite(err).all()
     assert err.mean() <= mean_deg and err.max() <= max_deg
+    # the reported uncertainty is of the size of the actual error
+    ratio = float(np.median(err / res.lights.uncertainty_deg))
+    assert 0.2 <= ratio <= 2.0, ratio
     assert res.model.chosen == "directional"
     assert "agree" in res.model.reason
     lf = read_lightfield(tmp_path / "cal" / "lightfield.npz")
@@ -79,7 +82,18 @@ def test_directional_small(small_directional, tmp_path):
 
 
 def test_near_small(small_near, tmp_path):
-    _check_near(small_near, tmp_path)
+    res = _check_near(small_near, tmp_path)
+    # with the dome radius the positions are written in mm, on the truth's scale
+    t = truth(small_near)
+    scaled = calibrate(small_near, CalibrationOptions(
+        align="off", dome_radius_mm=t["lights"]["radius_mm"]), out=tmp_path / "mm")
+    assert scaled.mm_per_px is not None
+    assert abs(scaled.mm_per_px / t["mm_per_px"] - 1.0) < 0.03
+    import json
+
+    doc = json.loads((tmp_path / "mm" / "calibration.json").read_text())
+    assert "position_mm" in doc["positions"][0]
+    assert res.positions is not None
 
 
 def test_manual_spheres_override(small_directional, tmp_path):
