@@ -221,7 +221,9 @@ def _sphere_shift(native: np.ndarray, ref_grad: np.ndarray, frame: int) -> np.nd
 
 def _verify_shifts(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
                    threshold_px: float) -> tuple[np.ndarray, int]:
-    """Keep a frame's shift only when the spheres moved by it too (within 0.25 px + 10 %)."""
+    """Keep a frame's shift only when it exceeds the threshold and the spheres moved by it
+    too (within 0.15 px + 10 %, and by more than the threshold themselves); all others are
+    set to zero (the dead band applies per frame)."""
     from calibration.spheres import stack_median
 
     out = shifts.copy()
@@ -231,9 +233,11 @@ def _verify_shifts(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
     for s in spheres:
         native = scan.crop_stack(crop_box(s.center_px, s.radius_px, scan.size_px, margin=1.3))
         crops.append((native, _grad(stack_median(native))))
-    for i in np.nonzero(mag > 0.5 * threshold_px)[0]:
+    out[mag <= threshold_px] = 0.0
+    for i in np.nonzero(mag > threshold_px)[0]:
         seen = np.median([_sphere_shift(nat, ref, int(i)) for nat, ref in crops], axis=0)
-        if np.hypot(*(seen - shifts[i])) > 0.25 + 0.1 * mag[i]:
+        if (np.hypot(*(seen - shifts[i])) > 0.15 + 0.1 * mag[i]
+                or np.hypot(*seen) <= threshold_px):
             out[i] = 0.0
             rejected += 1
     return out, rejected
