@@ -52,7 +52,9 @@ def test_marble_with_the_projects_sphere_matches_relight(marble):
 
 
 def test_marble_automatic_agreement_and_report(marble, tmp_path):
-    res = calibrate(marble, CalibrationOptions(), out=tmp_path / "cal")
+    # Relight measures every highlight against one fixed sphere, so compare without the
+    # drift correction (with it, frame 33's ~10 px shift moves that light by ~2°)
+    res = calibrate(marble, CalibrationOptions(align="off"), out=tmp_path / "cal")
     assert len(res.spheres) == 1
     ref = _relight_dirs(marble)
     mean = _report("marble, automatic", angle_deg(res.lights.directions, ref), ref)

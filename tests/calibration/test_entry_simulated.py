@@ -33,6 +33,10 @@ def _check_directional(folder, tmp_path, *, mean_deg=0.3, max_deg=1.0):
     assert 0.2 <= ratio <= 2.0, ratio
     assert res.model.chosen == "directional"
     assert "agree" in res.model.reason
+    # no drift in the scene (all true drifts 0 ≤ 0.1 px): nothing is registered
+    assert max(np.abs(t["drift_px"]).max(), 0) <= 0.1
+    assert not res.alignment["applied"], res.alignment["reason"]
+    assert res.alignment["measured_drift_px"] is not None
     lf = read_lightfield(tmp_path / "cal" / "lightfield.npz")
     assert lf.is_constant()
     return res
