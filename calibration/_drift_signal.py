@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import cv2
 import numpy as np
 
@@ -52,7 +54,7 @@ def gradient_image(img: np.ndarray, *, sigma_px: float = 1.5,
         if sigma_px > 0 else y
     gx = cv2.Sobel(ly, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
     gy = cv2.Sobel(ly, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
-    local = cv2.GaussianBlur(y, (0, 0), _LOCAL_SIGMA_PX, borderType=cv2.BORDER_REFLECT101)
+    local = _local_mean(y, _LOCAL_SIGMA_PX)
     inv = np.float32(1) / (local + np.float32(eps))
     gx *= inv
     gy *= inv
@@ -64,6 +66,17 @@ def gradient_image(img: np.ndarray, *, sigma_px: float = 1.5,
     mag = cv2.GaussianBlur(mag, (0, 0), 1.0, borderType=cv2.BORDER_REFLECT101)  # smooth the clip
     mag *= np.float32(1.0 / top)
     return mag
+
+
+def _local_mean(y: np.ndarray, sigma_px: float) -> np.ndarray:
+    """Gaussian local mean of width ``sigma_px``, computed on an 8× smaller copy (cheap)."""
+    h, w = y.shape
+    f = 8 if min(h, w) >= 64 else 1
+    if f == 1:
+        return cv2.GaussianBlur(y, (0, 0), sigma_px, borderType=cv2.BORDER_REFLECT101)
+    small = cv2.resize(y, (max(1, w // f), max(1, h // f)), interpolation=cv2.INTER_AREA)
+    small = cv2.GaussianBlur(small, (0, 0), sigma_px / f, borderType=cv2.BORDER_REFLECT101)
+    return cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR)
 
 
 def phase_shift(a: np.ndarray, b: np.ndarray, window: np.ndarray) -> tuple[float, float, float]:
@@ -123,3 +136,53 @@ def phase_slope_shift(ref: np.ndarray, img: np.ndarray, window: np.ndarray,
         if abs(e[0]) < 1e-4 and abs(e[1]) < 1e-4:
             break
     return du, dv
+
+
+@lru_cache(maxsize=8)
+def _band(h: int, w: int, max_frequency: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mask of the rfft2 frequencies with 0 < |ω| < 2π·max_frequency, and their (ωu, ωv)."""
+    wu = 2 * np.pi * np.fft.rfftfreq(w)[None, :] * np.ones((h, 1))
+    wv = 2 * np.pi * np.fft.fftfreq(h)[:, None] * np.ones((1, wu.shape[1]))
+    rad = np.hypot(wu, wv)
+    sel = (rad < 2 * np.pi * max_frequency) & (rad > 0)
+    return sel, wu[sel], wv[sel]
+
+
+def spectrum(sig: np.ndarray, window: np.ndarray) -> np.ndarray:
+    """Real FFT of the zero-mean windowed signal (cache it per frame for :func:`pair_shift`)."""
+    return np.fft.rfft2((sig - np.float32(sig.mean())) * window)
+
+
+def pair_shift(fa: np.ndarray, fb: np.ndarray, shape: tuple[int, int], *,
+               max_frequency: float = 0.2, iterations: int = 3) -> tuple[float, float, float]:
+    """Shift of b's content against a's from their cached spectra, and the peak response.
+
+    Phase correlation (peak of the whitened cross-power spectrum, parabolic sub-pixel) gives
+    the start; the weighted phase-slope fit over frequencies up to ``max_frequency`` refines it.
+    """
+    h, w = shape
+    c = fb * np.conj(fa)
+    mag = np.abs(c)
+    r = np.fft.irfft2(c / np.maximum(mag, 1e-30), s=(h, w))
+    iv, iu = np.unravel_index(int(np.argmax(r)), r.shape)
+    peak = float(r[iv, iu])
+
+    def par(a: float, b: float, d: float) -> float:
+        den = a - 2 * b + d
+        return 0.0 if den == 0 else 0.5 * (a - d) / den
+
+    du = iu + par(r[iv, iu - 1], peak, r[iv, (iu + 1) % w])
+    dv = iv + par(r[iv - 1, iu], peak, r[(iv + 1) % h, iu])
+    du = du - w if du > w / 2 else du
+    dv = dv - h if dv > h / 2 else dv
+    sel, cu, cv_ = _band(h, w, max_frequency)
+    cc, wt = c[sel], mag[sel]
+    a = np.stack([cu, cv_], axis=1)
+    m = (a * wt[:, None]).T @ a
+    for _ in range(iterations):
+        ph = np.angle(cc * np.exp(1j * (cu * du + cv_ * dv)))
+        e = np.linalg.solve(m, (a * wt[:, None]).T @ (-ph))
+        du, dv = du + float(e[0]), dv + float(e[1])
+        if abs(e[0]) < 1e-4 and abs(e[1]) < 1e-4:
+            break
+    return float(du), float(dv), peak

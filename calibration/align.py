@@ -43,8 +43,9 @@ from calibration._drift_signal import (
     _LOCAL_SIGMA_PX,
     gradient_image,
     luminance,
+    pair_shift,
     phase_shift,
-    refine_shift,
+    spectrum,
 )
 
 __all__ = ["DriftEstimator", "DriftResult", "gradient_image", "measure_drift"]
@@ -110,17 +111,20 @@ class DriftEstimator:
             side = int(min(window_px, w - 2 * m, h - 2 * m))
             region = ((w - side) // 2, (h - side) // 2, side, side)
         u0, v0, rw, rh = (int(x) for x in region)
-        # keep the margin inside the frame
-        rw, rh = min(rw, w - 2 * m), min(rh, h - 2 * m)
+        # keep the margin inside the frame; sizes the FFTs like (2^a 3^b 5^c)
+        rw, rh = _fft_size_at_most(min(rw, w - 2 * m)), _fft_size_at_most(min(rh, h - 2 * m))
         if rw < 32 or rh < 32:
             raise ValueError(f"frame {w}x{h} too small to match a 32 px window with a {m} px "
                              "drift margin")
+        grow = (cv2.getOptimalDFTSize(rw + 2 * m) - rw - 2 * m) // 2
+        grow_v = (cv2.getOptimalDFTSize(rh + 2 * m) - rh - 2 * m) // 2
+        if grow == grow_v and rw + 2 * (m + grow) <= w and rh + 2 * (m + grow) <= h:
+            m = self.margin = m + grow
         u0 = int(np.clip(u0, m, w - m - rw))
         v0 = int(np.clip(v0, m, h - m - rh))
         self.region_px = (u0, v0, rw, rh)
         self.sigma_px = float(sigma_px)
         self.neighbours = int(neighbours)
-        self.lk_iterations = 3
         self._crops: list[np.ndarray] = []
         self._tiny: list[np.ndarray] = []
         self._lum: list[np.ndarray] = []
@@ -197,17 +201,11 @@ class DriftEstimator:
 
     def _pair_shift(self, i: int, j: int) -> tuple[float, float, float]:
         """Shift of frame j's content against frame i's (full-resolution px), response."""
-        ci, cj = self._crops[i], self._crops[j]
-        m = self.margin
-        du, dv, _r = phase_shift(ci, cj, self._cwin)
-        ku = int(np.clip(round(du), -m, m))
-        kv = int(np.clip(round(dv), -m, m))
-        _u0, _v0, rw, rh = self.region_px
-        wi = ci[m:m + rh, m:m + rw]
-        wj = np.ascontiguousarray(cj[m + kv:m + kv + rh, m + ku:m + ku + rw])
-        ru, rv, resp = refine_shift(np.ascontiguousarray(wi), wj, self._win,
-                                    lk_iterations=self.lk_iterations)
-        return ku + ru, kv + rv, resp
+        spec = self._spectra
+        for k in (i, j):
+            if spec[k] is None:
+                spec[k] = spectrum(self._crops[k], self._cwin)
+        return pair_shift(spec[i], spec[j], self._crops[i].shape)
 
     def solve(self, *, directions: np.ndarray | None = None) -> DriftResult:
         """Drift of every added frame relative to the first.
@@ -227,7 +225,7 @@ class DriftEstimator:
         if n == 0:
             raise ValueError("no frames added")
         pairs = self._choose_pairs()
-        self.lk_iterations = 3
+        self._spectra: list[np.ndarray | None] = [None] * n
         meas = np.array([self._pair_shift(int(i), int(j)) for i, j in pairs]).reshape(-1, 3)
         d, resp = meas[:, :2], np.clip(meas[:, 2], 1e-3, None)
         shifts = np.zeros((n, 2))
@@ -251,6 +249,14 @@ class DriftEstimator:
                                              margin=self.margin, size=(rw, rh))
             resid = np.maximum(resid * 0, last)
         return DriftResult(shifts, conf, resid, pairs, self.region_px)
+
+
+def _fft_size_at_most(n: int) -> int:
+    """Largest size ≤ n whose DFT is fast (only factors 2, 3, 5)."""
+    for k in range(int(n), 0, -1):
+        if cv2.getOptimalDFTSize(k) == k:
+            return k
+    return int(n)
 
 
 def _solve_graph(n: int, pairs: np.ndarray, d: np.ndarray, w: np.ndarray) -> np.ndarray:

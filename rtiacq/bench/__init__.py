@@ -15,4 +15,5 @@ STAGES = {
     "synthrti": "synthrti",
     "realrti": "realrti",
     "devices": "devices",
+    "align": "align",
 }
