@@ -1,6 +1,7 @@
 """Real shots from SimpleRTIDome against RelightLab's lights (issue 11).
 
-Slow: full-resolution decoding of 40–41 frames of 4.5–12 MP. Compared over the lights at
+Slow: full-resolution decoding of 40–41 frames of 4.5–12 MP; one fast variant on the marble
+decoded at half size. Compared over the lights at
 ≥ 10° elevation (by the peer's direction); grazing lights are reported apart.
 """
 
@@ -15,7 +16,37 @@ from _scenes import angle_deg
 from calibration.entry import CalibrationOptions, calibrate
 from calibration.given import read_spheres
 
-pytestmark = pytest.mark.slow
+
+def _reduced_mlic(folder, pattern):
+    """The frames decoded at half size (JPEG reduced decoding) as an in-memory MLIC."""
+    import cv2
+
+    from rtiacq.core.mlic import MLIC
+
+    paths = sorted(folder.glob(pattern))
+    px = np.stack([cv2.cvtColor(cv2.imread(str(p), cv2.IMREAD_REDUCED_COLOR_2),
+                                cv2.COLOR_BGR2RGB) for p in paths])
+    return MLIC.from_arrays(px, None, encoding="srgb", names=[p.name for p in paths])
+
+
+def test_marble_half_size_fast(shared_data):
+    """Fast variant of the marble checks on frames decoded at half size."""
+    folder = shared_data / "simplertidome" / "marble_one_sphere"
+    mlic = _reduced_mlic(folder, "*_capt0000.jpg")
+    ref = _relight_dirs(folder)
+    res = calibrate(mlic, CalibrationOptions(align="off"))
+    assert len(res.spheres) == 1
+    mean = _report("marble /2, automatic", angle_deg(res.lights.directions, ref), ref)
+    assert mean <= 1.5
+    from calibration.spheres import Sphere
+
+    rel = read_spheres(folder / ".relight")[0]
+    half = Sphere(1, ((rel.center_px[0] - 0.5) / 2, (rel.center_px[1] - 0.5) / 2),
+                  rel.radius_px / 2, source="relight")
+    res = calibrate(mlic, CalibrationOptions(spheres=(half,), align="off"))
+    assert _report("marble /2, .relight sphere", angle_deg(res.lights.directions, ref),
+                   ref) <= 0.5
+
 
 
 def _relight_dirs(folder):
@@ -41,6 +72,7 @@ def coin(shared_data):
     return shared_data / "simplertidome" / "coin_two_spheres"
 
 
+@pytest.mark.slow
 def test_marble_with_the_projects_sphere_matches_relight(marble):
     """Manual override by a .relight project: same sphere, our highlights."""
     sph = read_spheres(marble / ".relight")
@@ -51,6 +83,7 @@ def test_marble_with_the_projects_sphere_matches_relight(marble):
     assert mean <= 0.5
 
 
+@pytest.mark.slow
 def test_marble_automatic_agreement_and_report(marble, tmp_path):
     # Relight measures every highlight against one fixed sphere, so compare without the
     # drift correction (with it, frame 33's ~10 px shift moves that light by ~2°)
@@ -65,6 +98,7 @@ def test_marble_automatic_agreement_and_report(marble, tmp_path):
     assert mean <= 1.5
 
 
+@pytest.mark.slow
 @pytest.mark.xfail(strict=False, reason="target 1.0°, measured 1.37°: the fitted rim "
                    "(RMS 2.8 px) differs from the user's 3-point circle in the .relight")
 def test_marble_automatic_within_one_degree(marble):
@@ -73,9 +107,11 @@ def test_marble_automatic_within_one_degree(marble):
     assert _report("marble", angle_deg(res.lights.directions, ref), ref) <= 1.0
 
 
-@pytest.mark.xfail(strict=False, reason="the spheres sit near the edges of a wide-angle "
-                   "frame without EXIF focal length; the orthographic model is off by tens "
-                   "of degrees and perspective reflection is not implemented yet")
+@pytest.mark.slow
+@pytest.mark.xfail(strict=False, reason="measured 15° (sphere 1) / 34° (sphere 2) from "
+                   "info.json: no circle reproduces RelightLab's lights from these highlights "
+                   "(best fit still 11–14° off), so its lights come from another model; "
+                   "rtiacq's lights nonetheless relight better (leave-one-out test)")
 def test_coin_two_spheres_within_1_5_degrees(coin):
     ref = np.array(json.loads((coin / "output" / "info.json").read_text())["lights"])
     ref = ref.reshape(-1, 3)
@@ -87,6 +123,7 @@ def test_coin_two_spheres_within_1_5_degrees(coin):
     assert mean <= 1.5
 
 
+@pytest.mark.slow
 def test_coin_leave_one_out_hsh3_with_our_lights_at_least_as_good(coin):
     """Better lights relight better: LOO HSH3 (frames /4, 6 held out, 8-bit sRGB PSNR)."""
     from rtiacq.bench.calibrate import loo_rows
