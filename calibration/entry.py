@@ -14,6 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from calibration.corrections import flat_field_step, with_dark_frame
+from calibration.diagnostics import worst_frames
+from calibration.drift_use import drift_report, verify_shifts
 from calibration.highlights import Highlight, find_highlights
 from calibration.lights import FusedLights, ModelChoice, choose_light_model, fuse_directions
 from calibration.near import (
@@ -119,41 +122,6 @@ def _frame_source(mlic):
     return [p.name for p in paths], [str(p) for p in paths], reader, enc
 
 
-def _with_dark(names, paths, reader, encoding, dark):
-    """Drop the dark frame from the stack (when it is one of the frames) and subtract it,
-    in linear light, from every frame the reader returns."""
-    from rtiacq.core.colour import linear_to_srgb, srgb_to_linear
-    from rtiacq.core.imageio import read_image
-
-    dp = Path(dark)
-    idx = [i for i, p in enumerate(paths) if Path(p).name == dp.name]
-    if not dp.is_file() and idx:
-        dp = Path(paths[idx[0]])
-    elif not dp.is_file() and paths and (Path(paths[0]).parent / dark).is_file():
-        dp = Path(paths[0]).parent / dark  # a name in the input folder
-    d = read_image(dp).pixels
-    full = 255.0 if d.dtype == np.uint8 else 65535.0
-
-    def lin(a):
-        x = a.astype(np.float32) / np.float32(full)
-        return srgb_to_linear(x).astype(np.float32) if encoding == "srgb" else x
-
-    d_lin = lin(d)
-    keep = [i for i in range(len(paths)) if i not in idx]
-
-    def sub_reader(k: int) -> np.ndarray:
-        a = reader(keep[k])
-        if a.shape != d.shape:
-            raise CalibrationError(f"dark frame {dp.name} is {d.shape[1]}x{d.shape[0]}, the "
-                                   f"frames {a.shape[1]}x{a.shape[0]}", path=dp)
-        x = np.clip(lin(a) - d_lin, 0.0, 1.0)
-        if encoding == "srgb":
-            x = linear_to_srgb(x)
-        return np.round(x * full).astype(a.dtype)
-
-    return [names[i] for i in keep], [paths[i] for i in keep], sub_reader, dp.name
-
-
 def _timed(fn, *args):
     t0 = time.perf_counter()
     out = fn(*args)
@@ -170,188 +138,12 @@ class _Timer:
         return t
 
 
-def _drift(scan: StackScan, options: CalibrationOptions) -> dict:
-    """Measure drift (calibration.align) and decide whether to use it.
-
-    Shifts are used only for frames whose measurement is consistent (graph residual ≤ 0.5 px
-    and phase-correlation confidence ≥ 0.1); the others are reported and left at zero.
-    """
-    from calibration import align
-
-    res = align.measure_drift(iter(scan.gray))
-    shifts = np.asarray(res.shifts_px, dtype=np.float64)
-    resid = np.asarray(res.residual_px, dtype=np.float64)
-    conf = np.asarray(res.confidence, dtype=np.float64)
-    reliable = (resid <= 0.5) & (conf >= 0.1)
-    reliable[0] = True
-    mag = np.hypot(shifts[:, 0], shifts[:, 1])
-    worst = float(np.max(mag[reliable])) if reliable.any() else 0.0
-    apply = options.align != "off" and worst > options.drift_threshold_px
-    used = np.where(reliable[:, None], shifts, 0.0) if apply else np.zeros_like(shifts)
-    n_bad = int((~reliable).sum())
-    reason = (f"largest reliable measured drift {worst:.2f} px "
-              f"{'>' if apply else '≤'} threshold {options.drift_threshold_px:g} px")
-    if n_bad:
-        reason += (f"; {n_bad} frame(s) with an inconsistent measurement (residual > 0.5 px "
-                   f"or low confidence) left unshifted")
-    return {"measured_drift_px": shifts.round(4).tolist(), "applied": bool(apply),
-            "model": "translation" if apply else None, "reason": reason,
-            "reliable": reliable.tolist(),
-            "warps": ([[[1.0, 0.0, -du], [0.0, 1.0, -dv]] for du, dv in used]
-                      if apply else None),
-            "_shifts": used}
-
-
-def _grad(a: np.ndarray) -> np.ndarray:
-    import cv2
-
-    a = cv2.GaussianBlur(a.astype(np.float32), (0, 0), 1.5)
-    return np.hypot(cv2.Sobel(a, cv2.CV_32F, 1, 0), cv2.Sobel(a, cv2.CV_32F, 0, 1))
-
-
-def _sphere_shift(native: np.ndarray, ref_grad: np.ndarray, frame: int) -> np.ndarray:
-    """Shift (du, dv) of a sphere's rim in one frame against the stack median, by phase
-    correlation of gradient magnitudes of the crops (an independent check of the drift)."""
-    import cv2
-
-    win = cv2.createHanningWindow((ref_grad.shape[1], ref_grad.shape[0]), cv2.CV_32F)
-    (du, dv), _resp = cv2.phaseCorrelate(ref_grad, _grad(native[frame]), win)
-    return np.array([du, dv])
-
-
-def _verify_shifts(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
-                   threshold_px: float) -> tuple[np.ndarray, int]:
-    """Keep a frame's shift only when it exceeds the threshold and the spheres moved by it
-    too (within 0.15 px + 10 %, and by more than the threshold themselves); all others are
-    set to zero (the dead band applies per frame)."""
-    from calibration.spheres import stack_median
-
-    out = shifts.copy()
-    rejected = 0
-    mag = np.hypot(shifts[:, 0], shifts[:, 1])
-    crops = []
-    for s in spheres:
-        native = scan.crop_stack(crop_box(s.center_px, s.radius_px, scan.size_px, margin=1.3))
-        crops.append((native, _grad(stack_median(native))))
-    out[mag <= threshold_px] = 0.0
-    for i in np.nonzero(mag > threshold_px)[0]:
-        seen = np.median([_sphere_shift(nat, ref, int(i)) for nat, ref in crops], axis=0)
-        if (np.hypot(*(seen - shifts[i])) > 0.15 + 0.1 * mag[i]
-                or np.hypot(*seen) <= threshold_px):
-            out[i] = 0.0
-            rejected += 1
-    return out, rejected
-
-
 def _saturated_everywhere(scan: StackScan, sph: Sphere) -> bool:
     box = crop_box(sph.center_px, sph.radius_px, scan.size_px, margin=0.7)
     native = scan.crop_stack(box)
     sat = native >= 0.98 * scan.full_scale
     frac = sat.reshape(len(native), -1).mean(axis=1)
     return bool(np.all(frac >= 0.5))
-
-
-def _auto_white(scan: StackScan, spheres: list[Sphere], finder) -> list[tuple]:
-    """White rectangles in full-resolution pixels, found on the reduced mean image with the
-    spheres masked out."""
-    mean = scan.reduced.mean(axis=0)
-    h, w = mean.shape
-    vv, uu = np.mgrid[0:h, 0:w]
-    excl = np.zeros((h, w), bool)
-    for s in spheres:
-        c = (np.asarray(s.center_px) - scan.offset_px) / scan.scale
-        excl |= np.hypot(uu - c[0], vv - c[1]) <= 1.2 * s.radius_px / scan.scale
-    out = []
-    for u0, v0, rw, rh in finder(mean, exclude=excl):
-        k = scan.scale
-        out.append((int(u0 * k + k - 1), int(v0 * k + k - 1), int(rw * k - 2 * (k - 1)),
-                    int(rh * k - 2 * (k - 1))))
-    return [r for r in out if r[2] > 2 and r[3] > 2]
-
-
-def _flat_field(scan: StackScan, opt: CalibrationOptions, lf: LightField, positions,
-                directions: np.ndarray, steps: list, tick, spheres=()):
-    """Flat field from white references (calibration.flatfield), into ``lf.intensity``."""
-    rects = [tuple(int(x) for x in r) for r in opt.white_regions]
-    if not rects and opt.white in ("auto", "patches"):
-        try:
-            from calibration.white import find_white_references
-        except ImportError:
-            steps.append(Step("flat_field", False, f"--white {opt.white}: automatic white-patch "
-                              "detection is not available; pass --white-region x,y,w,h", tick()))
-            return None, lf
-        rects = _auto_white(scan, spheres, find_white_references)
-        if not rects:
-            steps.append(Step("flat_field", False, f"--white {opt.white}: no matte white "
-                              "reference found in the mean image; pass --white-region", tick()))
-            return None, lf
-    if not rects:
-        steps.append(Step("flat_field", False, "no white reference (--white none)", tick()))
-        return None, lf
-    from calibration.flatfield import fit_flat_field, intensity_grid, sample_white
-
-    pts = None
-    vals = []
-    for i in range(scan.n_frames):
-        p, v = sample_white(scan.to_linear(scan.gray[i]), rects)
-        pts = p
-        vals.append(v)
-    vals = np.asarray(vals)
-    lit = np.all(np.isfinite(directions), axis=1)
-    dirs = np.where(lit[:, None], directions, np.array([0.0, 0.0, 1.0]))
-    pos = None
-    if positions is not None:
-        pos = positions.positions_px.copy()
-        bad = ~np.all(np.isfinite(pos), axis=1)
-        if bad.any():
-            med = float(np.nanmedian(np.linalg.norm(pos[~bad], axis=1)))
-            pos[bad] = dirs[bad] * med
-    flat = fit_flat_field(vals, pts, scan.size_px, positions_mm=pos,
-                          directions=None if pos is not None else dirs, mm_per_px=1.0)
-    k = intensity_grid(flat, lf.grid_u, lf.grid_v)
-    lf = LightField(lf.frames, lf.grid_u, lf.grid_v, lf.directions, k.astype(np.float32))
-    steps.append(Step("flat_field", True, f"{len(rects)} white region(s), {flat.n_samples} "
-                      f"samples per frame ({flat.n_rejected} rejected), residual RMS "
-                      f"{flat.residual_rms:.4f}", tick()))
-    return {"regions_px": [list(r) for r in rects], "residual_rms": flat.residual_rms,
-            "vignetting_focal_px": flat.focal_px, "samples": flat.n_samples}, lf
-
-
-def worst_frames(names, dirs, unc, fused: FusedLights, flags, *, count: int = 5) -> list[dict]:
-    """The frames whose estimate is least certain, with the measured reason.
-
-    With two or more spheres: largest angle of a sphere's direction to the fused one; with
-    one sphere: largest uncertainty. The reason names grazing elevation, clipped or rim
-    highlights, or else a disagreement beyond the uncertainties.
-    """
-    n = len(names)
-    spread = np.nanmax(np.where(np.isfinite(fused.residual_deg), fused.residual_deg, -1), axis=0)
-    multi = np.isfinite(dirs[..., 0]).sum(axis=0) >= 2
-    key = np.where(multi, spread, fused.uncertainty_deg)
-    key = np.where(np.isfinite(key), key, -1)
-    out = []
-    for i in np.argsort(-key)[:min(count, n)]:
-        if key[i] < 0:
-            continue
-        d = fused.directions[i]
-        el = float(np.degrees(np.arcsin(np.clip(d[2], -1, 1)))) if np.isfinite(d[2]) else None
-        why = []
-        if el is not None and el < 10:
-            why.append(f"grazing light (elevation {el:.1f}°): highlight near the rim, "
-                       "foreshortened")
-        why += [f for f in flags[i] if "clipped" in f or "rim" in f or "shadow" in f]
-        if multi[i] and not why:
-            exp = float(np.sqrt(np.nansum(np.where(np.isfinite(unc[:, i]), unc[:, i], 0) ** 2)))
-            why.append(f"spheres disagree by {spread[i]:.2f}° against {exp:.2f}° expected")
-        if not why:
-            why.append(f"uncertainty {fused.uncertainty_deg[i]:.2f}° from the highlight spread "
-                       "and its position on the sphere")
-        out.append({"frame": names[i], "spread_deg": None if not multi[i] else
-                    round(float(spread[i]), 4),
-                    "uncertainty_deg": round(float(fused.uncertainty_deg[i]), 4),
-                    "elevation_deg": None if el is None else round(el, 2),
-                    "why": "; ".join(why)})
-    return out
 
 
 def calibrate(mlic, options: CalibrationOptions | None = None, *, out=None,
@@ -412,7 +204,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     names, paths, reader, encoding = _frame_source(mlic)
     dark_name = None
     if opt.dark_frame:
-        names, paths, reader, dark_name = _with_dark(names, paths, reader, encoding,
+        names, paths, reader, dark_name = with_dark_frame(names, paths, reader, encoding,
                                                      opt.dark_frame)
     n = len(names)
     if n < 2:
@@ -429,7 +221,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
                      "reason": "--align off", "warps": None}
         steps.append(Step("alignment", False, "--align off", tick()))
     else:
-        drift_job = pool.submit(_timed, _drift, scan, opt)
+        drift_job = pool.submit(_timed, drift_report, scan, opt)
     shifts = np.zeros((n, 2))
 
     # --- spheres
@@ -467,7 +259,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         shifts = alignment.pop("_shifts")
         steps.append(Step("measure_drift", True, alignment["reason"], t_drift))
         if alignment["applied"]:
-            shifts, rejected = _verify_shifts(scan, spheres, shifts, opt.drift_threshold_px)
+            shifts, rejected = verify_shifts(scan, spheres, shifts, opt.drift_threshold_px)
             if rejected:
                 alignment["reason"] += (f"; {rejected} shift(s) not confirmed by the "
                                         f"spheres' rims were not applied")
@@ -584,8 +376,10 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         lf = LightField.constant(names, fill, scan.size_px, grid=opt.grid)
         steps.append(Step("positions", False, "directional model: lights at infinity", 0.0))
         steps.append(Step("inverse_square", False, "directional model: no falloff", 0.0))
-    flat_doc, lf = _flat_field(scan, opt, lf, positions if model.chosen == "near" else None,
-                               fused.directions, steps, tick, spheres=spheres)
+    flat_doc, lf, done, why = flat_field_step(scan, opt, lf,
+                                              positions if model.chosen == "near" else None,
+                                              fused.directions, spheres=spheres)
+    steps.append(Step("flat_field", done, why, tick()))
     steps.append(Step("dark_frame", dark_name is not None,
                       f"{dark_name} subtracted in linear light from every frame before any "
                       "measurement" if dark_name else "no dark frame given (--dark)", 0.0))
