@@ -95,49 +95,6 @@ def shift_back(img: np.ndarray, du: float, dv: float) -> np.ndarray:
                           borderMode=cv2.BORDER_REFLECT101)
 
 
-def refine_shift(ref: np.ndarray, img: np.ndarray, window: np.ndarray, *,
-                 lk_iterations: int = 3) -> tuple[float, float, float]:
-    """Sub-pixel shift of ``img``'s content against ``ref``'s (same size, shift ≪ size).
-
-    Phase correlation for the peak, then the phase-slope fit of :func:`phase_slope_shift`
-    (no resampling, so no interpolation bias); ``lk_iterations`` caps its iterations.
-    Returns ``(du, dv, response)``.
-    """
-    du, dv, resp = phase_shift(ref, img, window)
-    du, dv = phase_slope_shift(ref, img, window, du, dv, iterations=max(1, lk_iterations),
-                               max_frequency=0.2)
-    return du, dv, resp
-
-
-def phase_slope_shift(ref: np.ndarray, img: np.ndarray, window: np.ndarray,
-                      du: float, dv: float, *, iterations: int = 3,
-                      max_frequency: float = 0.25) -> tuple[float, float]:
-    """Refine a shift by fitting the slope of the cross-power spectrum's phase.
-
-    Exact for a pure sub-pixel shift (no resampling): with ``C = F(img)·conj(F(ref))``,
-    ``arg C(ω) = −ω·d``; the weighted least-squares slope over frequencies up to
-    ``max_frequency`` cycles/px (weights ``|C|``) is taken around the current estimate.
-    """
-    h, w = ref.shape
-    fa = np.fft.rfft2((ref - ref.mean()) * window)
-    fb = np.fft.rfft2((img - img.mean()) * window)
-    c = fb * np.conj(fa)
-    wu = 2 * np.pi * np.fft.rfftfreq(w)[None, :] * np.ones((h, 1))
-    wv = 2 * np.pi * np.fft.fftfreq(h)[:, None] * np.ones((1, wu.shape[1]))
-    sel = (np.hypot(wu, wv) < 2 * np.pi * max_frequency) & (np.hypot(wu, wv) > 0)
-    cu, cv_, cc = wu[sel], wv[sel], c[sel]
-    wt = np.abs(cc)
-    a = np.stack([cu, cv_], axis=1)
-    m = (a * wt[:, None]).T @ a
-    for _ in range(iterations):
-        ph = np.angle(cc * np.exp(1j * (cu * du + cv_ * dv)))
-        e = np.linalg.solve(m, (a * wt[:, None]).T @ (-ph))
-        du, dv = du + float(e[0]), dv + float(e[1])
-        if abs(e[0]) < 1e-4 and abs(e[1]) < 1e-4:
-            break
-    return du, dv
-
-
 @lru_cache(maxsize=8)
 def _band(h: int, w: int, max_frequency: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mask of the rfft2 frequencies with 0 < |ω| < 2π·max_frequency, and their (ωu, ωv)."""

@@ -128,7 +128,6 @@ class DriftEstimator:
         self._crops: list[np.ndarray] = []
         self._tiny: list[np.ndarray] = []
         self._lum: list[np.ndarray] = []
-        self._win = cv2.createHanningWindow((rw, rh), cv2.CV_32F)
         self._cwin = cv2.createHanningWindow((rw + 2 * m, rh + 2 * m), cv2.CV_32F)
 
     @property

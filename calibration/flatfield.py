@@ -16,7 +16,8 @@ poorly conditioned. This module fits a physical model instead, in the log domain
   absorbs small lateral errors of calibrated positions.
 
 ``f`` is found by a bounded 1-D search (each trial solves the per-frame terms in closed form);
-samples more than 4 robust sigmas off are dropped once (dust, a shadow on a patch).
+samples under half their frame's median (a cast shadow on a patch) are left out, then
+samples more than 4 robust sigmas off are dropped, twice (dust, a partial shadow).
 """
 
 from __future__ import annotations
@@ -41,7 +42,8 @@ __all__ = ["FlatField", "fit_flat_field", "intensity_grid", "sample_white"]
 
 
 def sample_white(frame: np.ndarray, rects_px: list[tuple[int, int, int, int]], *,
-                 cells: int = 5, inset: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+                 cells: int = 5, inset: float = 0.1,
+                 saturation: float | None = 0.98) -> tuple[np.ndarray, np.ndarray]:
     """Mean linear value of ``cells × cells`` regular cells inside each white rectangle.
 
     Parameters
@@ -52,13 +54,17 @@ def sample_white(frame: np.ndarray, rects_px: list[tuple[int, int, int, int]], *
         Cells per rectangle side.
     inset : float
         Fraction of the rectangle left out at each side (edges blur into the background).
+    saturation : float or None
+        A cell with any channel of any pixel at or above this value is clipped: its value is
+        NaN (:func:`fit_flat_field` leaves it out).
 
     Returns
     -------
     points_px : (S, 2) float64 cell centres (u, v)
-    values : (S,) float64 cell means
+    values : (S,) float64 cell means (NaN where clipped)
     """
     a = np.asarray(frame, np.float32)
+    peak = a.max(axis=2) if a.ndim == 3 else a
     if a.ndim == 3:
         a = a.mean(axis=2)
     pts, vals = [], []
@@ -72,7 +78,8 @@ def sample_white(frame: np.ndarray, rects_px: list[tuple[int, int, int, int]], *
                 a0, a1 = int(np.ceil(ub[i] + 0.5)), int(np.floor(ub[i + 1] + 0.5))
                 if a1 <= a0 or b1 <= b0:
                     continue
-                vals.append(float(a[b0:b1, a0:a1].mean()))
+                clipped = saturation is not None and peak[b0:b1, a0:a1].max() >= saturation
+                vals.append(float("nan") if clipped else float(a[b0:b1, a0:a1].mean()))
                 pts.append(((a0 + a1 - 1) / 2.0, (b0 + b1 - 1) / 2.0))
     return np.asarray(pts, np.float64).reshape(-1, 2), np.asarray(vals, np.float64)
 
@@ -195,6 +202,9 @@ def fit_flat_field(values: np.ndarray, points_px: np.ndarray, size_px: tuple[int
               np.repeat(np.asarray(directions, np.float64).reshape(n, 3)[:, 2:3], s, axis=1))
         geo = np.ones((n, s))
     ok = (y > 0) & (lz > 1e-3) & np.isfinite(y)
+    # a sample far below its frame's median is in a cast shadow (a sphere's, at grazing light)
+    med = np.array([np.median(y[i, ok[i]]) if ok[i].any() else 0.0 for i in range(n)])
+    ok &= y >= 0.5 * med[:, None]
     if not ok.any(axis=1).all():
         bad = int(np.argmin(ok.any(axis=1))) + 1
         raise CalibrationError(f"frame {bad}: no usable white-reference sample (all dark or "
@@ -225,7 +235,7 @@ def fit_flat_field(values: np.ndarray, points_px: np.ndarray, size_px: tuple[int
     mask = ok.copy()
     q = 0.0
     n_rej = 0
-    for _pass in range(2):
+    for _pass in range(3):
         if focal_px == "fit":
             qs = np.linspace(0.0, q_hi, 41)
             cs = [cost(qq, mask) for qq in qs]
@@ -240,13 +250,12 @@ def fit_flat_field(values: np.ndarray, points_px: np.ndarray, size_px: tuple[int
         else:
             q = 1.0 / float(focal_px) ** 2
         coef, res = solve(q, mask)
-        if _pass == 0:
+        if _pass < 2:
             mad = float(np.median(np.abs(res[mask]))) * 1.4826
             new = mask & (np.abs(res) <= max(4 * mad, 1e-6))
-            n_rej = int(mask.sum() - new.sum())
-            if n_rej == 0 or not new.any(axis=1).all():
-                n_rej = 0
+            if new.sum() == mask.sum() or not new.any(axis=1).all():
                 break
+            n_rej += int(mask.sum() - new.sum())
             mask = new
     rms = float(np.sqrt(np.mean(res[mask] ** 2)))
     f = None if q <= 0 else float(1.0 / np.sqrt(q))

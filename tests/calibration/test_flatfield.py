@@ -121,3 +121,28 @@ def test_directional_flat_field_recovers_gain_and_vignetting():
     ratio = k / truth
     ratio /= np.median(ratio)
     assert np.abs(ratio - 1).max() < 0.01
+
+
+@pytest.mark.slow
+def test_flat_field_acceptance_scene_with_auto_white():
+    """Issue 11 scene at 512 px: near 3, vignetting, ±15 % gains, 49 lights, two spheres;
+    white found automatically on the mean image, then fitted with the true positions."""
+    from calibration.white import find_white_references
+
+    cfg = SceneConfig(size_px=(512, 512), near_radius=3, vignetting=True, led_spread_pct=15,
+                      white="patches", sphere_diameter_px=75, seed=9)
+    sc = build_scene(cfg)
+    frames = [np.minimum(render_frame(sc, i), 1.0) for i in range(sc.n_frames)]
+    rects = find_white_references(np.mean(frames, axis=0))
+    assert len(rects) == 4
+    pts, _v = sample_white(frames[0], rects)
+    vals = np.array([sample_white(f, rects)[1] for f in frames])
+    ff = fit_flat_field(vals, pts, sc.size_px, positions_mm=sc.leds.positions_mm,
+                        mm_per_px=cfg.mm_per_px, radius_mm=sc.leds.radius_mm)
+    lf = lightfield_truth(sc, [f"image{i + 1:02d}" for i in range(sc.n_frames)])
+    truth = normalise_intensity(lf.intensity, lf.grid_u, lf.grid_v, sc.size_px)
+    iu, iv = np.meshgrid(np.round(lf.grid_u).astype(int), np.round(lf.grid_v).astype(int))
+    obj = (sc.material_index[iv, iu] == 0) & ~sc.sphere_mask[iv, iu]
+    rms, mx = _residual(intensity_grid(ff, lf.grid_u, lf.grid_v), truth, obj)
+    print(f"flat field 512 px, auto white: rms {rms:.4%} max {mx:.4%}")
+    assert rms <= 0.01 and mx <= 0.02
