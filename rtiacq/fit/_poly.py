@@ -62,6 +62,7 @@ def fit_polynomial(stack: Stack, lights: FitLights, *, label: str,
         chroma_sink = chroma_sink or ArraySink((H, W, 3))
     counter = ClipCounter()
     sq, cnt, loo_sq = 0.0, 0, 0.0
+    nband = 0
     lev = np.clip(np.sum(design * pseudo_inverse(design).T, axis=1), 0.0, 1.0 - 1e-9)
     rows = band_rows(n, W, budget_mb=budget_mb)
     for v0, v1, X in prepared_bands(stack, lights, fit_space=fit_space, rows=rows,
@@ -86,6 +87,9 @@ def fit_polynomial(stack: Stack, lights: FitLights, *, label: str,
             cf = pinv32 @ flat                                             # (K, h·W·C)
             band = np.moveaxis(cf.reshape(terms, h, W, C), 0, 2)
         sink.write(v0, v1, band)
+        nband += 1
+        if (nband - 1) % 2:
+            continue   # residual sampled on every other band
         res = _residual(X, data, band, cf, design, basis_fn, lights, v0, W,
                         chroma if lrgb else None)
         sq += float(np.sum(res * res))

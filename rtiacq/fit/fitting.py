@@ -26,7 +26,7 @@ class FitOptions:
     grid: int = 8
     robust: str = "mu-sigma"
     seed: int = 0
-    budget_mb: float = 64.0
+    budget_mb: float = 256.0
 
 
 def parse_model(name: str) -> tuple[str, int]:
