@@ -70,3 +70,17 @@ def test_newer_model_folder_is_refused(tmp_path, folder, capsys) -> None:
                  "--out", str(tmp_path / "r")]) == 2
     assert "2.0" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+
+
+def test_evaluate_with_mask_and_linear_space(tmp_path, folder, capsys) -> None:
+    from rtiacq.core.imageio import write_image
+    assert main(["fit", str(folder), "--model", "hsh3", "--out", str(tmp_path / "m"), "-q"]) == 0
+    mask = np.zeros((20, 24), np.uint8)
+    mask[4:16, 5:19] = 255
+    write_image(tmp_path / "mask.png", np.stack([mask] * 3, -1))
+    capsys.readouterr()
+    assert main(["evaluate", str(tmp_path / "m"), str(folder), "--mask",
+                 str(tmp_path / "mask.png"), "--space", "linear", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["space"] == "linear" and doc["mask"].endswith("mask.png")
+    assert doc["mean_psnr_db"] > 30
