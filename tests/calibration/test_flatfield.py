@@ -146,3 +146,33 @@ def test_flat_field_acceptance_scene_with_auto_white():
     rms, mx = _residual(intensity_grid(ff, lf.grid_u, lf.grid_v), truth, obj)
     print(f"flat field 512 px, auto white: rms {rms:.4%} max {mx:.4%}")
     assert rms <= 0.01 and mx <= 0.02
+
+
+def test_white_target_frames_give_k():
+    """A white board under each light (a·k·l_z, rendered from the simulator's model)."""
+    from calibration.flatfield import white_frame_intensity
+    from calibration.intensity import light_z_components
+    from simulators.scene.camera import vignetting_at
+    from simulators.scene.lights import light_at
+
+    cfg = SceneConfig(size_px=(160, 120), lights=9, spheres=0, near_radius=2,
+                      led_spread_pct=15, vignetting=True)
+    sc = build_scene(cfg)
+    uu, vv = np.meshgrid(np.arange(160.0), np.arange(120.0))
+    from rtiacq.core.geometry import uv_to_xy
+    x, y = uv_to_xy(uu, vv, sc.size_px, mm_per_px=cfg.mm_per_px)
+    pts = np.stack([x, y, np.zeros_like(x)], axis=-1)
+    vig = vignetting_at(uu, vv, size_px=sc.size_px, focal_px=sc.vignetting_focal_px)
+    lf = lightfield_truth(sc, [f"f{i}" for i in range(sc.n_frames)])
+    gpts = np.stack(np.meshgrid(lf.grid_u, lf.grid_v), -1)
+    gx, gy = uv_to_xy(gpts[..., 0], gpts[..., 1], sc.size_px, mm_per_px=cfg.mm_per_px)
+    lz = light_z_components(sc.leds.positions_mm, np.stack([gx, gy, np.zeros_like(gx)], -1))
+    est = []
+    for i in range(sc.n_frames):
+        ldir, k = light_at(sc.leds, i, pts)
+        board = 0.9 * k * vig * ldir[..., 2]
+        board = board * (1 + np.random.default_rng(i).normal(0, 0.01, board.shape))
+        est.append(white_frame_intensity(board, lf.grid_u, lf.grid_v, lz=lz[i]))
+    est = normalise_intensity(np.array(est), lf.grid_u, lf.grid_v, sc.size_px)
+    truth = normalise_intensity(lf.intensity, lf.grid_u, lf.grid_v, sc.size_px)
+    assert np.abs(est / truth - 1).max() < 0.005
