@@ -32,6 +32,9 @@ class FitOptions:
 def parse_model(name: str) -> tuple[str, int]:
     """``"hsh3"`` → ``("hsh", 9)``, ``"ptm"`` → ``("ptm", 6)``; FitError for an unknown name."""
     key = str(name).strip().lower()
+    if key == "neural":
+        raise FitError("the neural model is not built in this rtiacq yet; choose one of "
+                       f"{', '.join(MODEL_CHOICES)}")
     if key not in MODEL_CHOICES:
         raise FitError(f"unknown model {name!r}; choose one of {', '.join(MODEL_CHOICES)}")
     if key.startswith("hsh"):
