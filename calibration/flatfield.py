@@ -306,13 +306,15 @@ def geometry_intensity_grid(positions_mm: np.ndarray, grid_u: np.ndarray, grid_v
 
 
 def white_frame_intensity(white_frame: np.ndarray, grid_u: np.ndarray, grid_v: np.ndarray, *,
-                          lz: np.ndarray | None = None, sigma_frac: float = 0.015
+                          lz: np.ndarray | None = None, degree: int = 4, block_px: int = 8
                           ) -> np.ndarray:
     """``k_i`` at the grid nodes from a frame of a white board under light i (unnormalised).
 
     The board fills the view in the object plane (CALIBRATION.md §2.5, separate white-target
-    frames): it records ``a · k_i(p) · l_{z,i}(p)``. The frame is low-passed (Gaussian of
-    ``sigma_frac`` of the width), sampled at the nodes and divided by ``l_z`` when given.
+    frames): it records ``a · k_i(p) · l_{z,i}(p)``. The frame is averaged in blocks, a
+    smooth surface (polynomial of ``degree`` in normalised coordinates, fitted to the log)
+    is fitted by least squares, evaluated at the nodes and divided by ``l_z`` when given.
+    Unlike a Gaussian low-pass it has no edge bias on the steep falloff of a near light.
     Normalise the stacked result with :func:`calibration.intensity.normalise_intensity`.
 
     Parameters
@@ -321,7 +323,8 @@ def white_frame_intensity(white_frame: np.ndarray, grid_u: np.ndarray, grid_v: n
     grid_u : (Gu,) float, grid_v : (Gv,) float
     lz : (Gv, Gu) float, optional
         ``l_z`` of light i at the nodes.
-    sigma_frac : float
+    degree : int
+    block_px : int
 
     Returns
     -------
@@ -331,31 +334,24 @@ def white_frame_intensity(white_frame: np.ndarray, grid_u: np.ndarray, grid_v: n
 
     a = np.asarray(white_frame, np.float32)
     y = a.mean(axis=2) if a.ndim == 3 else a
-    sigma = max(0.5, sigma_frac * y.shape[1])
-    y = _odd_pad_blur(y, sigma, cv2)
-    uu, vv = np.meshgrid(np.asarray(grid_u, np.float32), np.asarray(grid_v, np.float32))
-    k = cv2.remap(y, uu, vv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    k = k.astype(np.float64)
+    h, w = y.shape
+    b = max(1, int(block_px))
+    nh, nw = h // b, w // b
+    blocks = cv2.resize(y[:nh * b, :nw * b], (nw, nh), interpolation=cv2.INTER_AREA)
+    bu = (np.arange(nw) * b + (b - 1) / 2.0)[None, :] * np.ones((nh, 1))
+    bv = (np.arange(nh) * b + (b - 1) / 2.0)[:, None] * np.ones((1, nw))
+    ok = blocks > 0
+    size = (w, h)
+
+    def design(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        uh, vh = _norm_uv(u, v, size)
+        return np.stack([uh ** i * vh ** j for i in range(degree + 1)
+                         for j in range(degree + 1 - i)], axis=-1)
+
+    coef, *_ = np.linalg.lstsq(design(bu[ok], bv[ok]), np.log(blocks[ok].astype(np.float64)),
+                               rcond=None)
+    uu, vv = np.meshgrid(np.asarray(grid_u, np.float64), np.asarray(grid_v, np.float64))
+    k = np.exp(design(uu, vv) @ coef)
     if lz is not None:
         k = k / np.maximum(np.asarray(lz, np.float64), 1e-6)
     return k
-
-
-def _odd_pad_blur(y: np.ndarray, sigma: float, cv2) -> np.ndarray:
-    """Gaussian blur with point-symmetric ("odd") padding, exact for linear trends.
-
-    A plain reflected border biases the blurred value at an edge by ≈ 0.8·σ·slope, a few
-    percent for a near light's falloff; mirroring through the edge value removes that.
-    """
-    p = int(np.ceil(3 * sigma)) + 1
-    h, w = y.shape
-    p = min(p, h - 1, w - 1)
-    yy = np.asarray(y, np.float64)
-    left = 2 * yy[:, :1] - yy[:, p:0:-1]
-    right = 2 * yy[:, -1:] - yy[:, -2:-p - 2:-1]
-    mid = np.hstack([left, yy, right])
-    top = 2 * mid[:1] - mid[p:0:-1]
-    bot = 2 * mid[-1:] - mid[-2:-p - 2:-1]
-    full = np.vstack([top, mid, bot]).astype(np.float32)
-    out = cv2.GaussianBlur(full, (0, 0), sigma, borderType=cv2.BORDER_REFLECT101)
-    return out[p:p + h, p:p + w]

@@ -175,4 +175,6 @@ def test_white_target_frames_give_k():
         est.append(white_frame_intensity(board, lf.grid_u, lf.grid_v, lz=lz[i]))
     est = normalise_intensity(np.array(est), lf.grid_u, lf.grid_v, sc.size_px)
     truth = normalise_intensity(lf.intensity, lf.grid_u, lf.grid_v, sc.size_px)
-    assert np.abs(est / truth - 1).max() < 0.005
+    err = np.abs(est / truth - 1)
+    print(f"white-target frames: max {err.max():.4%}, rms {np.sqrt(np.mean(err ** 2)):.4%}")
+    assert err.max() < 0.005
