@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["RegistrationPlan", "plan_registration", "register_frame", "warps_from_shifts"]
+__all__ = ["RegistrationPlan", "alignment_record", "plan_registration", "register_frame",
+           "warps_from_shifts"]
 
 _MODES = ("auto", "off", "translation", "affine")
 
@@ -109,3 +110,19 @@ def register_frame(img: np.ndarray, warp_2x3: np.ndarray, *,
     valid = cv2.warpAffine(np.ones((h, w), np.uint8), m, (w, h), flags=cv2.INTER_NEAREST,
                            borderMode=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
     return out, valid
+
+
+def alignment_record(shifts_px: np.ndarray, plan: RegistrationPlan) -> dict:
+    """The ``alignment`` entry of ``calibration.json`` (INTERFACES.md §3).
+
+    ``measured_drift_px`` is reported either way; ``warps`` only when registering.
+    """
+    s = np.asarray(shifts_px, np.float64).reshape(-1, 2)
+    warps = warps_from_shifts(s) if plan.applied else None
+    return {
+        "measured_drift_px": [[round(float(a), 4), round(float(b), 4)] for a, b in s],
+        "applied": bool(plan.applied),
+        "model": plan.model,
+        "reason": plan.reason,
+        "warps": None if warps is None else np.round(warps, 6).tolist(),
+    }

@@ -6,7 +6,12 @@ import cv2
 import numpy as np
 import pytest
 
-from calibration.register import plan_registration, register_frame, warps_from_shifts
+from calibration.register import (
+    alignment_record,
+    plan_registration,
+    register_frame,
+    warps_from_shifts,
+)
 
 
 def test_plan_thresholds_and_modes():
@@ -44,3 +49,12 @@ def test_register_keeps_integer_dtype():
     out = register_frame(img, warps_from_shifts(np.array([[1.0, 0.0]]))[0])
     assert out.dtype == np.uint16
     np.testing.assert_array_equal(out[:, :-2], img[:, 1:-1])
+
+
+def test_alignment_record_follows_interfaces():
+    s = np.array([[0, 0], [0.6, -0.2]])
+    rec = alignment_record(s, plan_registration(s))
+    assert set(rec) == {"measured_drift_px", "applied", "model", "reason", "warps"}
+    assert rec["applied"] and rec["warps"][1] == [[1.0, 0.0, -0.6], [0.0, 1.0, 0.2]]
+    rec = alignment_record(s * 0.1, plan_registration(s * 0.1))
+    assert not rec["applied"] and rec["warps"] is None and rec["measured_drift_px"][1] == [0.06, -0.02]
