@@ -112,8 +112,15 @@ def test_good_run_writes_every_output_and_a_summary(sim, tmp_path, capsys):
                  "report/sphere_2.png", "report/lightmap.png"):
         assert (out / name).is_file(), name
     assert "sphere 1" in text and "model: directional" in text
-    doc = json.loads((out / "calibration.json").read_text())
+    def finite_only(token):
+        raise AssertionError(f"calibration.json holds {token}")
+
+    doc = json.loads((out / "calibration.json").read_text(), parse_constant=finite_only)
     assert doc["format_version"] == "1.0"
+    import calibration
+    from calibration import entry
+
+    assert calibration.calibrate is entry.calibrate  # the one entry point, re-exported
     assert {s["name"] for s in doc["steps"]} >= {"decode", "find_spheres", "highlights",
                                                   "light_model", "flat_field"}
     assert all(s["reason"] for s in doc["steps"])
