@@ -100,6 +100,12 @@ def test_near_small(small_near, tmp_path):
     assert res.positions is not None
 
 
+def test_chrome_spheres_small(tmp_path_factory, tmp_path):
+    folder = scene(tmp_path_factory, size_px=(512, 512), lights=25, spheres=2,
+                   sphere_diameter_px=150.0, sphere_kind="chrome")
+    _check_directional(folder, tmp_path)
+
+
 def test_manual_spheres_override(small_directional, tmp_path):
     import json
 
