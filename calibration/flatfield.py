@@ -102,6 +102,7 @@ class FlatField:
     residual_rms : float
         RMS relative residual on the white samples (report it).
     n_samples, n_rejected : int
+        White samples used (all frames together) and dropped as outliers or shadowed.
     """
 
     size_px: tuple[int, int]
