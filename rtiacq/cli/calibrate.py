@@ -30,7 +30,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--white-frames", default=None, metavar="DIR",
                    help="separate white-target frames (not available yet)")
     p.add_argument("--dark", default=None, metavar="FRAME")
-    p.add_argument("--align", choices=["auto", "off", "translation", "affine"], default="auto")
+    p.add_argument("--align", choices=["auto", "off", "translation", "affine"], default="auto",
+                   help="auto: measure the drift and undo the shifts above 0.25 px that the "
+                   "spheres' rims confirm (translation and affine do the same for now); off")
     p.add_argument("--lp", default=None, help="light file naming the frames (optional)")
     p.add_argument("--write-stack", action="store_true",
                    help="also write the corrected frames (not available yet)")
