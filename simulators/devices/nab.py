@@ -6,6 +6,7 @@ string. On reset every white LED switches on and the 13-line banner is printed.
 
 from __future__ import annotations
 
+from simulators.devices._text import leading_int as atoi
 from simulators.devices.engine import Delay, Read
 
 BAUD = 9600
@@ -18,21 +19,6 @@ BANNER = [SEP, "RTI-Dome intialized", "Software Version: 1.0", SEP, "Commands:",
           "<3,n> Single LED n on", "<4,t> UVF photograph, t ms", "<5,t> RTI capture, t ms per LED",
           "<6> Shutter", SEP]
 MAX_FRAME = 31
-
-
-def atoi(text: str) -> int:
-    """C ``atoi``: leading blanks, optional sign, digits; anything else gives 0."""
-    s = text.lstrip(" \t\r\n")
-    sign = 1
-    if s[:1] in ("+", "-"):
-        sign = -1 if s[0] == "-" else 1
-        s = s[1:]
-    digits = ""
-    for ch in s:
-        if not ch.isdigit():
-            break
-        digits += ch
-    return sign * int(digits) if digits else 0
 
 
 class NabFirmware:

@@ -7,26 +7,13 @@ ending. LoLShield position (x, y), x 3–12, y 0–7, is rtiacq LED ``(y·10 + x
 
 from __future__ import annotations
 
+from simulators.devices._text import leading_int as to_int
 from simulators.devices.engine import Delay, Read
 
 BAUD = 9600
 N_LEDS = 72
 IDLE_S = 1.0  # Stream timeout, ArduinoCore-avr default
 IR_CODE_S = 2 * (2000 + 27850 + 390 + 1580 + 410 + 3580 + 400 + 63200) / 1e6
-
-
-def to_int(text: str) -> int:
-    """Arduino ``String.toInt()``: optional sign and leading digits, else 0."""
-    s = text.strip()
-    sign = -1 if s[:1] == "-" else 1
-    if s[:1] in "+-" and s:
-        s = s[1:]
-    digits = ""
-    for ch in s:
-        if not ch.isdigit():
-            break
-        digits += ch
-    return sign * int(digits) if digits else 0
 
 
 def led_index(x: int, y: int) -> int | None:
