@@ -18,7 +18,14 @@ import numpy as np
 
 from simulators.scene import heightfield
 from simulators.scene.lights import Leds
-from simulators.scene.spheres import SphereGeom, _schlick, pixel_to_mm, splat
+from simulators.scene.spheres import (
+    SphereGeom,
+    _schlick,
+    crop_bounds,
+    pixel_to_mm,
+    splat,
+    subsample_offsets,
+)
 
 
 @dataclass(frozen=True)
@@ -163,15 +170,10 @@ def make_sphere(cam: Pinhole, centre_px: tuple[float, float], radius_px: float, 
     c = sphere_centre_mm(cam, centre_px, r_mm)
     dist = np.linalg.norm(cam.origin - c)
     app_px = cam.focal_px * np.tan(np.arcsin(r_mm / dist))
-    w, h = cam.size_px
     cu, cv = cam.project(c)
-    reach = app_px * 1.3 + 2
-    u0 = max(0, int(np.floor(cu - reach)) - margin_px)
-    u1 = min(w, int(np.ceil(cu + reach)) + margin_px + 1)
-    v0 = max(0, int(np.floor(cv - reach)) - margin_px)
-    v1 = min(h, int(np.ceil(cv + reach)) + margin_px + 1)
+    u0, u1, v0, v1 = crop_bounds(cu, cv, app_px * 1.3 + 2, cam.size_px, margin_px)
     ss = int(supersample)
-    off = (np.arange(ss) + 0.5) / ss - 0.5
+    off = subsample_offsets(ss)
     su = (np.arange(u0, u1)[:, None] + off).ravel()
     sv = (np.arange(v0, v1)[:, None] + off).ravel()
     gu, gv = np.meshgrid(su, sv)

@@ -56,18 +56,31 @@ def pixel_to_mm(u, v, size_px: tuple[int, int], mm_per_px: float):
             -(np.asarray(v, np.float64) - (h - 1) / 2) * mm_per_px)
 
 
+def crop_bounds(cu: float, cv: float, reach_px: float, size_px: tuple[int, int],
+                margin_px: int) -> tuple[int, int, int, int]:
+    """Pixel bounds ``(u0, u1, v0, v1)`` (end exclusive) of a crop reaching ``reach_px``
+    around ``(cu, cv)`` plus ``margin_px``, clipped to the frame."""
+    w, h = size_px
+    u0 = max(0, int(np.floor(cu - reach_px)) - margin_px)
+    u1 = min(w, int(np.ceil(cu + reach_px)) + margin_px + 1)
+    v0 = max(0, int(np.floor(cv - reach_px)) - margin_px)
+    v1 = min(h, int(np.ceil(cv + reach_px)) + margin_px + 1)
+    return u0, u1, v0, v1
+
+
+def subsample_offsets(ss: int) -> np.ndarray:
+    """Centres of ``ss`` sub-samples across one pixel, relative to its centre (px)."""
+    return (np.arange(ss) + 0.5) / ss - 0.5
+
+
 def make_sphere(center_px: tuple[float, float], radius_px: float, kind: str, *,
                 size_px: tuple[int, int], mm_per_px: float, supersample: int,
                 margin_px: int) -> SphereGeom:
     """Pre-compute a sphere's crop at ``supersample²`` sub-samples per pixel."""
     cu, cv = center_px
-    w, h = size_px
-    u0 = max(0, int(np.floor(cu - radius_px)) - margin_px)
-    u1 = min(w, int(np.ceil(cu + radius_px)) + margin_px + 1)
-    v0 = max(0, int(np.floor(cv - radius_px)) - margin_px)
-    v1 = min(h, int(np.ceil(cv + radius_px)) + margin_px + 1)
+    u0, u1, v0, v1 = crop_bounds(cu, cv, radius_px, size_px, margin_px)
     ss = int(supersample)
-    off = (np.arange(ss) + 0.5) / ss - 0.5
+    off = subsample_offsets(ss)
     uu = (np.arange(u0, u1)[:, None] + off[None, :]).ravel() - cu      # (w·ss,)
     vv = (np.arange(v0, v1)[:, None] + off[None, :]).ravel() - cv      # (h·ss,)
     du, dv = np.meshgrid(uu / radius_px, vv / radius_px)                # (h·ss, w·ss)
