@@ -36,6 +36,7 @@ from calibration.reflection import (
 )
 from calibration.scan import StackScan, scan_frames
 from calibration.spheres import Sphere, crop_box, detect_spheres, refine_sphere, renumber
+from calibration.vet import drop_rejected
 from rtiacq.core.errors import CalibrationError
 from rtiacq.core.lightfield import LightField
 
@@ -98,6 +99,7 @@ class CalibrationResult:
     notes: list[str] = field(default_factory=list)
     overlays: dict = field(default_factory=dict)
     disagreement: list = field(default_factory=list)
+    rejected: list = field(default_factory=list)
 
 
 def _frame_source(mlic):
@@ -298,6 +300,16 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         unc[k, ok] = direction_uncertainty_deg(
             s.center_px, s.radius_px, pos, highlight_sigma_px=sig,
             center_sigma_px=s.center_sigma_px, radius_sigma_px=s.radius_sigma_px)
+    rejected = []
+    if not opt.spheres and len(spheres) > 1:
+        spheres, all_hl, (dirs, unc, normals), rejected = drop_rejected(
+            spheres, all_hl, [dirs, unc, normals], dirs)
+        s_count = len(spheres)
+        if rejected:
+            steps.append(Step("vet_spheres", True, f"{len(rejected)} candidate(s) rejected by "
+                              f"their highlights: " + "; ".join(
+                                  f"({r.center_px[0]:.0f}, {r.center_px[1]:.0f}) r "
+                                  f"{r.radius_px:.0f}: {r.reason}" for r in rejected), tick()))
     overlays = {}
     for s in spheres:
         box = crop_box(s.center_px, s.radius_px, scan.size_px, margin=1.2)
@@ -391,4 +403,4 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         light_flags=flags, model=model, positions=positions, lp_directions=lp_dirs,
         lightfield=lf, alignment=alignment, intensity=intensity, no_light=no_light,
         steps=steps, mm_per_px=mm, notes=notes, overlays=overlays,
-        disagreement=disagreement)
+        disagreement=disagreement, rejected=rejected)

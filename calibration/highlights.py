@@ -77,13 +77,12 @@ def locate_highlight(y: np.ndarray, disc: np.ndarray, *, saturated_level: float,
     blob = (lab == k).astype(np.uint8)
     rim = cv2.erode(disc.astype(np.uint8), _DILATE, borderValue=0)
     on_rim = bool(np.any(blob & (1 - rim)))
-    vv, uu = np.nonzero(blob)
-    if sat:
-        w = np.ones(len(uu))
-    else:
-        grown = cv2.dilate(blob, _DILATE) & disc.astype(np.uint8)
-        vv, uu = np.nonzero(grown)
-        w = np.clip(ym[vv, uu] - b, 0, None).astype(np.float64)
+    # (Y − b)-weighted centroid over the blob grown by 2 px; for a clipped blob the weights
+    # saturate at the clipping level, so the partly covered border pixels still place it
+    # to sub-pixel (a binary centroid locks onto pixel centres)
+    grown = cv2.dilate(blob, _DILATE) & disc.astype(np.uint8)
+    vv, uu = np.nonzero(grown)
+    w = np.clip(ym[vv, uu] - b, 0, max(thr - b, 0) if sat else None).astype(np.float64)
     sw = float(w.sum())
     if sw <= 0:
         return {"position": None, "saturated": sat, "sigma": float("inf"),

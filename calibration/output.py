@@ -86,6 +86,8 @@ def calibration_document(res: CalibrationResult, out_dir: Path, *, input_folder:
         "input": {"folder": rel,
                   "frames": frames, "lp": lp_path},
         "spheres": spheres,
+        "rejected_candidates": [{"center_px": list(r.center_px), "radius_px": r.radius_px,
+                                 "reason": r.reason} for r in res.rejected],
         "highlights": highlights,
         "lights": lights,
         "positions": positions,

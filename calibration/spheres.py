@@ -231,23 +231,32 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
                   kind: str = "black", source: str = "auto", n_rays: int = 360) -> Sphere:
     """Sub-pixel centre and radius from full-resolution crops of the stack's max and median.
 
-    Edge points along ``n_rays`` rays on each statistic; the median image's fit is kept
-    unless its RMS is more than 1.5× that of the max image's. Two rounds: ±15 % then ±5 % around the current radius.
+    Edge points along ``n_rays`` rays on the stack's max (rays near clipped pixels dropped)
+    and linear mean; the mean image's fit is kept unless its RMS is more than 1.5× that of
+    the max image's. Two rounds: ±15 % then ±5 % around the current radius.
     """
     box = crop_box(center_px, radius_px, scan.size_px)
     u0, v0 = box[0], box[1]
     native = scan.crop_stack(box)
     mx = scan.to_linear(native.max(axis=0))
-    med = scan.to_linear(np.round(stack_median(native)).astype(native.dtype))
+    # the linear mean over the stack: the silhouette with far less noise than the median
+    # (whose contrast on a dark or metallic background is a few grey levels)
+    med = np.mean([scan.to_linear(f) for f in native], axis=0, dtype=np.float64)
     images = [mx, med]
+    # a clipped background (a metallic object lit in some frame) pulls the max image's
+    # steepest edge inward: rays whose edge lies within 2 px of a clipped pixel are dropped
+    top = float(scan.to_linear(np.array([int(np.ceil(0.98 * scan.full_scale))],
+                                        dtype=native.dtype))[0])
+    clipped = cv2.dilate((mx >= top).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    excludes = [clipped, None]
     c = np.array([center_px[0] - u0, center_px[1] - v0], dtype=np.float64)
     r = float(radius_px)
     best: CircleFit | None = None
     for search in (0.15, 0.05, 0.03):
         fits = []
-        for img in images:
+        for img, excl in zip(images, excludes, strict=True):
             pts, _strength = radial_edge_points(img, c, r, n_rays=n_rays, search=search,
-                                                step_px=0.25)
+                                                step_px=0.25, exclude=excl)
             ok = len(pts) >= max(8, n_rays // 2)
             fits.append(fit_circle(pts, huber_px=0.5) if ok else None)
         fit_max, fit_med = fits
