@@ -227,21 +227,40 @@ def crop_box(center_px, radius_px: float, size_px: tuple[int, int], *,
     return u0, v0, u1, v1
 
 
+def _rim_contrast(img: np.ndarray, center, radius: float) -> float:
+    """Ratio (≥ 1) of the median levels just outside and just inside a circle."""
+    h, w = img.shape
+    yy, xx = np.mgrid[0:h, 0:w]
+    rr = np.hypot(xx - center[0], yy - center[1]) / max(radius, 1e-9)
+    inner = img[(rr > 0.85) & (rr < 0.95)]
+    outer = img[(rr > 1.05) & (rr < 1.15)]
+    if inner.size == 0 or outer.size == 0:
+        return 1.0
+    a, b = float(np.median(inner)) + 1e-6, float(np.median(outer)) + 1e-6
+    return max(a / b, b / a)
+
+
 def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: int = 1,
-                  kind: str = "black", source: str = "auto", n_rays: int = 360) -> Sphere:
+                  kind: str = "black", source: str = "auto", n_rays: int = 360,
+                  min_median_contrast: float = 3.0) -> Sphere:
     """Sub-pixel centre and radius from full-resolution crops of the stack's max and median.
 
     Edge points along ``n_rays`` rays on the stack's max (rays near clipped pixels dropped)
-    and linear mean; the mean image's fit is kept unless its RMS is more than 1.5× that of
-    the max image's. Two rounds: ±15 % then ±5 % around the current radius.
+    and a silhouette image (the median where its rim contrast is at least
+    ``min_median_contrast``, else the linear mean); the silhouette's fit is kept unless its
+    RMS is more than 1.5× that of the max image's. Two rounds: ±15 % then ±5 % around the current radius.
     """
     box = crop_box(center_px, radius_px, scan.size_px)
     u0, v0 = box[0], box[1]
     native = scan.crop_stack(box)
     mx = scan.to_linear(native.max(axis=0))
-    # the linear mean over the stack: the silhouette with far less noise than the median
-    # (whose contrast on a dark or metallic background is a few grey levels)
-    med = np.mean([scan.to_linear(f) for f in native], axis=0, dtype=np.float64)
+    # the silhouette: the stack's median (free of glints and grazing rim reflections) where
+    # it shows the rim with contrast; on a dark or metallic background its contrast is a few
+    # grey levels and the linear mean, far less noisy, is used instead
+    med = scan.to_linear(np.round(stack_median(native)).astype(native.dtype))
+    c0 = (center_px[0] - u0, center_px[1] - v0)
+    if _rim_contrast(med, c0, radius_px) < min_median_contrast:
+        med = np.mean([scan.to_linear(f) for f in native], axis=0, dtype=np.float64)
     images = [mx, med]
     # a clipped background (a metallic object lit in some frame) pulls the max image's
     # steepest edge inward: rays whose edge lies within 2 px of a clipped pixel are dropped
