@@ -72,8 +72,26 @@ def _aligned(crop: np.ndarray, shift: np.ndarray, margin: int, size: tuple[int, 
                           borderMode=cv2.BORDER_REFLECT101)
 
 
+def _loo_predictions(stack: np.ndarray, basis: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Leave-one-out per-pixel weighted PTM predictions, (N, P) float64.
+
+    ``weights`` (N, P) are 0 for samples left out of every fit (cast shadow, clipping).
+    """
+    n, p = stack.shape
+    k = basis.shape[1]
+    outer = basis[:, :, None] * basis[:, None, :]  # (N, K, K)
+    g = np.einsum("np,nkl->pkl", weights, outer) + 1e-9 * np.eye(k)[None]
+    h = np.einsum("np,nk->pk", weights * stack, basis)
+    ginv = np.linalg.inv(g)
+    coef = np.einsum("pkl,pl->pk", ginv, h)
+    fitted = coef @ basis.T  # (P, N)
+    lev = np.einsum("nk,pkl,nl->np", basis, ginv, basis) * weights  # (N, P)
+    lev = np.clip(lev, 0.0, 0.95)
+    return (fitted.T - lev * stack) / (1.0 - lev)
+
+
 def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions: np.ndarray,
-                      *, margin: int, size: tuple[int, int], iterations: int = 4,
+                      *, margin: int, size: tuple[int, int], iterations: int = 8,
                       blur_px: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Refined drifts (N, 2) relative to frame 1, and each frame's last correction (N,) px.
 
@@ -90,10 +108,8 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     """
     n = len(crops)
     s = np.asarray(shifts_px, np.float64).copy()
+    start = s.copy()
     b = _ptm_basis(directions)
-    pinv = np.linalg.pinv(b)
-    hat = b @ pinv
-    hdiag = np.clip(np.diag(hat), 0.0, 0.95)
     w, h = size
     win = cv2.createHanningWindow((w, h), cv2.CV_32F)
     blurred = [cv2.GaussianBlur(c, (0, 0), blur_px) if blur_px > 0 else c for c in crops]
@@ -101,15 +117,25 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     for _ in range(iterations):
         stack = np.stack([_aligned(c, s[i], margin, (w, h)) for i, c in enumerate(blurred)])
         flat = stack.reshape(n, -1).astype(np.float64)
-        fitted = hat @ flat
+        med = np.median(flat, axis=0)
+        top = float(np.percentile(flat, 99.9))
+        lit = ((flat > 0.3 * med[None]) & (flat < 0.98 * top)).astype(np.float64)
+        pred_all = _loo_predictions(flat, b, lit)
         corr = np.zeros((n, 2))
         for i in range(n):
-            pred = ((fitted[i] - hdiag[i] * flat[i]) / (1.0 - hdiag[i])).reshape(h, w)
-            du, dv = robust_lk_shift(pred.astype(np.float32), stack[i], win)
+            pred = pred_all[i].reshape(h, w).astype(np.float32)
+            wi = win * lit[i].reshape(h, w).astype(np.float32)
+            du, dv = robust_lk_shift(pred, stack[i], wi)
             corr[i] = (du, dv)
         s += corr
         s -= s[0]
+        # a frame the model cannot predict (strong specular, clipping) may run off: keep the
+        # graph's estimate for any frame that moved more than 2.5 px from it (the graph's own
+        # bias can reach ~1.5 px)
+        off = np.linalg.norm(s - start, axis=1) > 2.5
+        s[off] = start[off]
         last = np.linalg.norm(corr - corr[0], axis=1)
+        last[off] = 0.0
         if last.max() < 2e-3:
             break
     return s, last

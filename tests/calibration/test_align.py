@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -105,30 +107,65 @@ def test_estimator_streams_crops_only_and_checks_size():
         est.add(np.zeros((100, 120), np.float32))
 
 
-def _simulated(drift_px):
+@functools.lru_cache(maxsize=4)
+def _simulated(drift_px, material="stone", seed=2):
+    """The default simulated scene (stone relief, two black spheres, 49 lights) rendered at
+    256 px with 0.4 mm/px, i.e. the 1024 px default scene's geometry; linear, clipped at 1."""
     from simulators.scene import SceneConfig, build_scene, render_frame
 
-    cfg = SceneConfig(size_px=(SIZE, SIZE), sphere_diameter_px=38, drift_px=drift_px, seed=2)
+    cfg = SceneConfig(size_px=(SIZE, SIZE), sphere_diameter_px=38, drift_px=drift_px, seed=seed,
+                      mm_per_px=0.4, material=material)
     sc = build_scene(cfg)
-    frames = [np.minimum(render_frame(sc, i), 1.0) for i in range(sc.n_frames)]
+    frames = tuple(np.minimum(render_frame(sc, i), 1.0) for i in range(sc.n_frames))
     return sc, frames
 
 
+def _measure(sc, frames, *, lights):
+    return measure_drift(list(frames), max_drift_px=max(float(np.abs(sc.drift_px).max()), 4) + 2,
+                         directions=sc.leds.directions if lights else None)
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="simulated stone relief (shading only, no albedo "
-                   "texture): light-dependent matching bias up to ~1 px at 10° elevation")
+def test_simulated_stationary_stone_not_registered_with_lights():
+    """With the lights, each frame is matched to its leave-one-out PTM prediction (measured
+    max 0.16 px on a stack that did not move): below the 0.25 px dead band."""
+    sc, frames = _simulated(0)
+    res = _measure(sc, frames, lights=True)
+    mag = np.linalg.norm(res.shifts_px, axis=1)
+    print(f"stationary, with lights: largest measured drift {mag.max():.3f} px")
+    assert not plan_registration(res.shifts_px).applied
+
+
+@pytest.mark.slow
+def test_simulated_drift_20px_with_lights_within_0p25px():
+    sc, frames = _simulated(20)
+    res = _measure(sc, frames, lights=True)
+    err = np.abs(res.shifts_px - sc.drift_px)
+    print(f"drift 20 px, with lights: error max {err.max():.3f} px, mean {err.mean():.3f} px")
+    assert err.max() <= 0.25 and err.mean() <= 0.08
+    assert plan_registration(res.shifts_px).applied
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured max 0.15 px with lights (0.1 px asked): the "
+                   "PTM prediction misses cast shadows and part of the relief's shading")
 def test_simulated_drift_20px_within_0p1px():
     sc, frames = _simulated(20)
-    res = measure_drift(frames, max_drift_px=22)
-    err = np.abs(res.shifts_px - sc.drift_px)
-    print(f"simulated drift error max {err.max():.3f} px, mean {err.mean():.3f} px")
+    err = np.abs(_measure(sc, frames, lights=True).shifts_px - sc.drift_px)
     assert err.max() <= 0.1
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="same bias: a stationary simulated stack measures "
-                   "up to ~1 px, above the 0.25 px threshold")
-def test_simulated_stationary_stack_not_registered():
+@pytest.mark.xfail(strict=True, reason="without the lights, pairwise matching of differently "
+                   "lit frames of the untextured relief is biased by up to ~1 px")
+def test_simulated_stationary_not_registered_without_lights():
     sc, frames = _simulated(0)
-    res = measure_drift(frames, max_drift_px=4)
-    assert not plan_registration(res.shifts_px).applied
+    assert not plan_registration(_measure(sc, frames, lights=False).shifts_px).applied
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="material multi (metal, gold): specular frames the "
+                   "PTM cannot predict; measured up to ~0.8 px on a stationary stack")
+def test_simulated_multi_material_stationary_not_registered():
+    sc, frames = _simulated(0, "multi")
+    assert not plan_registration(_measure(sc, frames, lights=True).shifts_px).applied
