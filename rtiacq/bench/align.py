@@ -27,6 +27,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--folder", type=Path, default=_DEFAULT)
     ap.add_argument("--window", type=int, default=192, help="working window side, px")
     ap.add_argument("--frames", type=int, default=0, help="use only the first N frames")
+    ap.add_argument("--lights", type=Path, default=None,
+                    help="also time the refinement with these lights (.lp or a web info.json)")
     args = ap.parse_args(argv)
     from calibration.align import DriftEstimator
     from rtiacq.core.imageio import read_image
@@ -52,6 +54,12 @@ def main(argv: list[str]) -> int:
     t0 = time.perf_counter()
     res = est.solve()
     t_solve = time.perf_counter() - t0
+    t_lights = None
+    if args.lights is not None:
+        dirs = _read_lights(args.lights)[:len(files)]
+        t0 = time.perf_counter()
+        res_l = est.solve(directions=dirs)
+        t_lights = time.perf_counter() - t0
     size = f"{est.size_px[0]}x{est.size_px[1]}"
     rows = [
         {"step": "decode", "seconds": t_dec, "ratio": 1.0},
@@ -59,9 +67,27 @@ def main(argv: list[str]) -> int:
         {"step": "drift solve", "seconds": t_solve, "ratio": t_solve / t_dec},
         {"step": "drift total", "seconds": t_add + t_solve, "ratio": (t_add + t_solve) / t_dec},
     ]
+    if t_lights is not None:
+        rows.append({"step": "solve with lights", "seconds": t_lights, "ratio": t_lights / t_dec})
     print(f"{len(files)} frames of {size}, window {args.window} px, {len(res.pairs)} pairs")
     print_table(rows, ["step", "seconds", "ratio"])
     mag = np.linalg.norm(res.shifts_px, axis=1)
     print(f"largest measured drift {mag.max():.2f} px (frame {int(mag.argmax()) + 1}); "
           f"peak RSS {peak_rss_mb():.0f} MiB")
+    if t_lights is not None:
+        mag = np.linalg.norm(res_l.shifts_px, axis=1)
+        print(f"with lights: largest measured drift {mag.max():.2f} px "
+              f"(frame {int(mag.argmax()) + 1})")
     return 0
+
+
+def _read_lights(path: Path) -> np.ndarray:
+    """(N, 3) directions from an ``.lp`` or a web viewer's ``info.json`` (``lights``)."""
+    if path.suffix.lower() == ".json":
+        import json
+
+        flat = np.asarray(json.loads(path.read_text())["lights"], np.float64)
+        return flat.reshape(-1, 3)
+    from rtiacq.core.lp import read_lp
+
+    return read_lp(path).directions
