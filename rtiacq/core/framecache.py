@@ -28,10 +28,10 @@ class FrameStore:
                  on_disk: bool, cache_dir: str | os.PathLike | None) -> None:
         self.shape, self.dtype = shape, np.dtype(dtype)
         self.path: Path | None = None
-        self.array: np.ndarray | None = None
+        self._frames: list[np.ndarray | None] | None = None
         self._buf: np.ndarray | None = None
         if not on_disk:
-            self.array = np.empty(shape, self.dtype)
+            self._frames = [None] * int(shape[0])
             return
         folder = Path(cache_dir) if cache_dir else Path(os.environ.get(
             "RTIACQ_CACHE_DIR", tempfile.gettempdir()))
@@ -48,17 +48,28 @@ class FrameStore:
     def frame_bytes(self) -> int:
         return int(np.prod(self.shape[1:])) * self.dtype.itemsize
 
-    def put(self, i: int, pixels: np.ndarray) -> None:
-        if self.array is not None:
-            self.array[i] = pixels
+    @property
+    def in_memory(self) -> bool:
+        return self._frames is not None
+
+    def put(self, i: int, pixels: np.ndarray, *, adopt: bool = False) -> None:
+        """Store frame i (H, W, 3). With ``adopt`` an in-memory store keeps ``pixels`` itself
+        (no copy) when it is C-contiguous of the store's type; the caller must not change it."""
+        if self._frames is not None:
+            px = np.asarray(pixels)
+            if px.shape != tuple(self.shape[1:]):
+                raise ValueError(f"frame shape {px.shape} does not fit {self.shape[1:]}")
+            if not (adopt and px.dtype == self.dtype and px.flags.c_contiguous):
+                px = np.array(px, dtype=self.dtype, order="C")
+            self._frames[i] = px
             return
         with open(self.path, "r+b") as fh:
             fh.seek(self.offset + i * self.frame_bytes)
             fh.write(np.ascontiguousarray(pixels, dtype=self.dtype).tobytes())
 
     def frame(self, i: int) -> np.ndarray:
-        if self.array is not None:
-            return self.array[i]
+        if self._frames is not None:
+            return self._frames[i]
         out = np.empty(self.shape[1:], self.dtype)
         with open(self.path, "rb") as fh:
             fh.seek(self.offset + i * self.frame_bytes)
@@ -67,8 +78,8 @@ class FrameStore:
 
     def band(self, v0: int, v1: int) -> np.ndarray:
         """Rows v0…v1−1 of every frame, (N, v1 − v0, W, 3); on disk into a reused buffer."""
-        if self.array is not None:
-            return self.array[:, v0:v1]
+        if self._frames is not None:
+            return np.stack([f[v0:v1] for f in self._frames])
         n, h, w, c = self.shape
         rows = v1 - v0
         if self._buf is None or self._buf.shape[1] < rows:
@@ -83,6 +94,23 @@ class FrameStore:
                 if got != rows * row_bytes:
                     raise InputError("frame cache is truncated; rerun", path=self.path)
         return buf
+
+    def band_frames(self, v0: int, v1: int) -> list[np.ndarray]:
+        """Rows v0…v1−1 of each frame as a list of N (v1 − v0, W, 3) native arrays: views of
+        the in-memory frames, or a fresh array read from the cache (safe to call from several
+        threads)."""
+        if self._frames is not None:
+            return [f[v0:v1] for f in self._frames]
+        n, h, w, c = self.shape
+        rows = v1 - v0
+        out = np.empty((n, rows, w, c), self.dtype)
+        row_bytes = w * c * self.dtype.itemsize
+        with open(self.path, "rb", buffering=0) as fh:
+            for i in range(n):
+                fh.seek(self.offset + i * self.frame_bytes + v0 * row_bytes)
+                if fh.readinto(memoryview(out[i]).cast("B")) != rows * row_bytes:
+                    raise InputError("frame cache is truncated; rerun", path=self.path)
+        return list(out)
 
     def close(self) -> None:
         self._buf = None

@@ -141,7 +141,7 @@ class MLIC:
                     raise InputError(f"{p.name} is {d.pixels.dtype}/{d.encoding} but "
                                      f"{paths[0].name} is {first.pixels.dtype}/"
                                      f"{first.encoding}; use one depth for the stack", path=p)
-                store.put(i, d.pixels)
+                store.put(i, d.pixels, adopt=True)
         except BaseException:
             store.close()
             raise
@@ -190,7 +190,7 @@ class MLIC:
     def native(self, i: int) -> np.ndarray:
         """Frame i at native depth, (H, W, 3), RGB (a read-only view for in-memory stacks)."""
         out = self._store.frame(i)
-        if self._store.array is not None:
+        if self._store.in_memory:
             out = out.view()
             out.flags.writeable = False
         return out
@@ -222,6 +222,12 @@ class MLIC:
         for v0 in range(0, h, step):
             v1 = min(h, v0 + step)
             yield v0, v1, to_float(self._store.band(v0, v1), self.encoding, space=space)
+
+    def native_band(self, v0: int, v1: int) -> list[np.ndarray]:
+        """Rows v0 … v1 − 1 of every frame at native depth (RGB): a list of N arrays
+        (v1 − v0, W, 3), views of in-memory frames (read-only use) or read from the cache.
+        Safe to call from several threads."""
+        return self._store.band_frames(v0, v1)
 
     def light_rows(self, i: int, v0: int, v1: int) -> tuple[np.ndarray, np.ndarray]:
         """Frame i's light at every pixel of rows v0 … v1−1.

@@ -20,6 +20,7 @@ from rtiacq.fit.lights import (
     node_operators,
     prepared_bands,
 )
+from rtiacq.fit.native import fast_rows, float_planes, native_scale, ordered_map, row_bands
 from rtiacq.fit.sinks import ArraySink, CoeffSink
 
 _RES_ROWS = 16  # residual measured exactly on every 16th row
@@ -59,6 +60,42 @@ def _sampled_rows(stack: Stack, lights: FitLights, *, fit_space: str, n_samples:
     if not np.all(np.isfinite(X)):
         raise FitError("sample values contain NaN or inf; check the input frames")
     return X
+
+
+def _project_native(stack: Stack, E: np.ndarray, mu: np.ndarray, scale: float,
+                    sink: CoeffSink, H: int, W: int, planes: int) -> tuple[np.ndarray, float]:
+    """Pass 2 fast path (directional lights, native integers in the fit space): per band the
+    samples are de-interleaved into float32 colour planes (3·N, P) during the one conversion,
+    and ``q = E·b − E·μ`` is one GEMM ``(P, 3N) @ (3N, M)`` giving (P, M) in output order; the
+    1/max scale is folded into E. Residual exactly on every 16th image row."""
+    n = E.shape[1] // 3
+    Ecat = (np.moveaxis(E.reshape(planes, n, 3), 2, 1).reshape(planes, 3 * n)
+            * scale).astype(np.float32)                                   # (M, 3N), [c, i]
+    off = (E @ mu).astype(np.float32)
+
+    def work(vv: tuple[int, int]):
+        v0, v1 = vv
+        h = v1 - v0
+        Xc = float_planes(stack.native_band(v0, v1)).reshape(3 * n, h * W)   # (3N, P)
+        q = Xc.T @ Ecat.T                                                  # (P, M)
+        q -= off
+        sub = np.nonzero((np.arange(v0, v1) % _RES_ROWS) == 0)[0]
+        sq, cnt = 0.0, 0
+        if sub.size:
+            xs = Xc.reshape(3, n, h, W)[:, :, sub]                          # (3, N, s, W)
+            vec = np.moveaxis(xs, (0, 1), (3, 2)).reshape(-1, 3 * n).astype(np.float64)
+            vec *= scale
+            qs = q.reshape(h, W, planes)[sub].reshape(-1, planes).astype(np.float64)
+            r = vec - (mu + qs @ E)
+            sq, cnt = float(np.sum(r * r)), r.size
+        return v0, v1, q.reshape(h, W, planes, 1), sq, cnt
+
+    sq, cnt = 0.0, 0
+    for v0, v1, band, s, c in ordered_map(work, row_bands(H, fast_rows(n, W))):
+        sink.write(v0, v1, band)
+        sq += s
+        cnt += c
+    return sink.result(), float(np.sqrt(sq / max(cnt, 1)))
 
 
 def fit_pca(stack: Stack, lights: FitLights, *, planes: int, fit_space: str,
@@ -126,6 +163,11 @@ def fit_pca(stack: Stack, lights: FitLights, *, planes: int, fit_space: str,
     E32 = E.astype(np.float32)
     E2 = np.ascontiguousarray(np.moveaxis(E32.reshape(planes, D, 3), 2, 1)).reshape(3 * planes, D)
     off = (E @ mu).astype(np.float32)
+    scale = native_scale(stack, lights, fit_space) if ops is None and resample is None else None
+    if scale is not None:
+        coeffs, rms = _project_native(stack, E, mu, scale, sink, H, W, planes)
+        return (coeffs, E.reshape(planes, D, 3).astype(np.float32),
+                mu.reshape(D, 3).astype(np.float32), rms, counter)
     sq, cnt = 0.0, 0
     for v0, v1, X in prepared_bands(stack, lights, fit_space=fit_space, rows=rows):
         h = v1 - v0

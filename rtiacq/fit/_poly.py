@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from rtiacq.core.errors import InputError
 from rtiacq.fit.base import Conditioning
 from rtiacq.fit.conditioning import check_design, pseudo_inverse
 from rtiacq.fit.lights import (
@@ -17,6 +18,14 @@ from rtiacq.fit.lights import (
     interp_grid_rows,
     node_operators,
     prepared_bands,
+)
+from rtiacq.fit.native import (
+    fast_rows,
+    float_band,
+    interleave_terms,
+    native_scale,
+    ordered_map,
+    row_bands,
 )
 from rtiacq.fit.sinks import ArraySink, CoeffSink
 
@@ -64,6 +73,11 @@ def fit_polynomial(stack: Stack, lights: FitLights, *, label: str,
     sq, cnt, loo_sq = 0.0, 0, 0.0
     nband = 0
     lev = np.clip(np.sum(design * pseudo_inverse(design).T, axis=1), 0.0, 1.0 - 1e-9)
+    scale = None if lrgb else native_scale(stack, lights, fit_space)
+    if scale is not None:
+        _check_count(stack, n)
+        return _fit_native(stack, design, pseudo_inverse(design), lev, scale, sink, H, W,
+                           terms, cond, counter)
     rows = band_rows(n, W, budget_mb=budget_mb)
     for v0, v1, X in prepared_bands(stack, lights, fit_space=fit_space, rows=rows,
                                     counter=counter):
@@ -100,6 +114,53 @@ def fit_polynomial(stack: Stack, lights: FitLights, *, label: str,
     rms = float(np.sqrt(sq / max(cnt, 1)))
     counter.loo_rms = float(np.sqrt(loo_sq / max(cnt, 1))) if not lights.per_pixel else None
     return (sink.result(), chroma_sink.result() if lrgb else None, rms, cond, counter)
+
+
+def _check_count(stack: Stack, n: int) -> None:
+    got = int(getattr(stack, "n_frames", n))
+    if got != n:
+        raise InputError(f"the stack has {got} frames but {n} lights")
+
+
+def _fit_native(stack: Stack, design: np.ndarray, pinv: np.ndarray, lev: np.ndarray,
+                scale: float, sink: CoeffSink, H: int, W: int, terms: int,
+                cond: Conditioning, counter: ClipCounter):
+    """Fast path (directional lights, native integers in the fit space): per band one float32
+    conversion, one GEMM ``(K, N) @ (N, h·W·3)`` with the 1/max scale folded into the
+    pseudo-inverse, one interleave into (h, W, K, 3); bands run on several threads. The
+    residual is measured exactly on every 64th image row."""
+    n = design.shape[0]
+    p32 = (pinv * scale).astype(np.float32)
+
+    def work(vv: tuple[int, int]):
+        v0, v1 = vv
+        h = v1 - v0
+        X = float_band(stack.native_band(v0, v1))                          # (N, h, W, 3)
+        cf = p32 @ X.reshape(n, -1)                                        # (K, h·W·3)
+        band = interleave_terms(cf, h, W, 3)
+        sub = np.nonzero((np.arange(v0, v1) % _RESIDUAL_STRIDE) == 0)[0]
+        sq = loo = 0.0
+        cnt = 0
+        if sub.size:
+            cs = cf.reshape(terms, h, -1)[:, sub].astype(np.float64)      # (K, s, W·3)
+            pred = design @ cs.reshape(terms, -1)                          # (N, s·W·3)
+            obs = X[:, sub].reshape(n, -1).astype(np.float64) * scale
+            res = obs - pred
+            sq = float(np.sum(res * res))
+            cnt = res.size
+            r2 = res / (1.0 - lev)[:, None]
+            loo = float(np.sum(r2 * r2))
+        return v0, v1, band, sq, cnt, loo, X.size
+
+    sq, cnt, loo_sq = 0.0, 0, 0.0
+    for v0, v1, band, s, c, lo, size in ordered_map(work, row_bands(H, fast_rows(n, W))):
+        sink.write(v0, v1, band)
+        sq += s
+        cnt += c
+        loo_sq += lo
+        counter.total += size
+    counter.loo_rms = float(np.sqrt(loo_sq / max(cnt, 1)))
+    return (sink.result(), None, float(np.sqrt(sq / max(cnt, 1))), cond, counter)
 
 
 def _residual(X: np.ndarray, data: np.ndarray, band: np.ndarray, cf: np.ndarray,
