@@ -92,8 +92,9 @@ def locate_highlight(y: np.ndarray, disc: np.ndarray, *, saturated_level: float,
     d2 = (uu - cu) ** 2 + (vv - cv) ** 2
     spread = float(np.sqrt((w * d2).sum() / sw))
     if sat:
-        # centroid of a binary blob: boundary quantisation ~ 0.3 px / sqrt(perimeter)
-        sigma = 0.3 / np.sqrt(max(len(uu), 1)) ** 0.5 + 0.05
+        # clipped-weight centroid: only the partly covered border pixels carry the sub-pixel
+        # position, ~ 0.1 px / sqrt(perimeter) plus a floor for JPEG and blooming
+        sigma = 0.1 / np.sqrt(max(len(uu), 1)) ** 0.5 + 0.02
     else:
         sigma = float(noise * np.sqrt(d2.sum()) / sw) + 0.03
     return {"position": (cu, cv), "saturated": sat, "sigma": sigma, "spread": spread,

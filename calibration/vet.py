@@ -55,7 +55,7 @@ def pairwise_median_angle_deg(directions: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def vet_candidates(directions: np.ndarray, *, min_coverage: float = 0.5,
-                   agree_deg: float = 10.0) -> tuple[np.ndarray, list[str | None]]:
+                   agree_deg: float = 25.0) -> tuple[np.ndarray, list[str | None]]:
     """Which sphere candidates to keep.
 
     Parameters
@@ -64,7 +64,8 @@ def vet_candidates(directions: np.ndarray, *, min_coverage: float = 0.5,
     min_coverage : a candidate must have a highlight in at least this fraction of the frames
         of the best-covered candidate.
     agree_deg : two candidates agree when the median angle between their directions over
-        common frames is at most this.
+        common frames is at most this. Spheres far apart under a near dome (radius 3× the
+        field width) differ by up to ~13°; a glossy object's glints by tens of degrees.
 
     Returns
     -------

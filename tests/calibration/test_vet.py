@@ -41,7 +41,8 @@ def test_full_coverage_candidate_that_disagrees_is_rejected():
 def test_near_dome_spheres_that_differ_by_degrees_are_kept():
     rng = np.random.default_rng(2)
     d = synthrti_ring_directions()
-    tilt = np.array([0.08, 0.0, 0.0])  # ~4-5° systematic difference of a mildly near dome
+    tilt = np.array([0.22, 0.0, 0.0])  # up to ~13° apart: spheres in the corners of a
+    # near dome of radius 3× the field width
     other = d + tilt
     other /= np.linalg.norm(other, axis=1, keepdims=True)
     dirs = np.stack([_noisy(d, 0.3, rng), _noisy(other, 0.3, rng)])
