@@ -100,17 +100,8 @@ def vet_candidates(directions: np.ndarray, *, min_coverage: float = 0.5,
                     reasons[k] = (f"its light directions disagree with every other sphere's "
                                   f"(median angle ≥ {worst:.1f}° > {agree_deg:g}°): a glossy "
                                   f"object's glints, not a mirror sphere")
-        else:
-            # nobody agrees: keep the candidate whose directions look most like a dome's
-            # lights (highest coverage, then most frames with the light above the horizon)
-            up = np.array([np.nansum(d[k, :, 2] > 0) for k in idx])
-            score = valid[idx] * 1000 + up
-            win = idx[int(np.argmax(score))]
-            for k in idx:
-                if k != win:
-                    keep[k] = False
-                    reasons[k] = ("its light directions agree with no other candidate's and "
-                                  "it covers fewer frames than the kept sphere")
+        # when no two candidates agree (a strongly near dome: spheres at the frame's ends
+        # see the LEDs from directions tens of degrees apart) none is rejected on it
     return keep, reasons
 
 
