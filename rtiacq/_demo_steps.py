@@ -48,8 +48,9 @@ def simulate_step(ctx: Any) -> tuple[str, str]:
 def calibrate_step(ctx: Any) -> tuple[str, str]:
     from calibration import calibrate
 
-    ctx.calibration_dir = _fresh(ctx.out / "calibrated")
-    res = calibrate(ctx.scene_dir / "frames", out=ctx.calibration_dir)
+    out = _fresh(ctx.out / "calibrated")
+    res = calibrate(ctx.scene_dir / "frames", out=out)
+    ctx.calibration_dir = out
     true_dirs = np.array([led["direction"] for led in ctx.truth["lights"]["leds"]], float)
     est = np.asarray(res.lights.directions, float)
     ok = np.all(np.isfinite(est), axis=1)

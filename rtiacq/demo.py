@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from rtiacq.core.errors import RtiacqError
+
 
 @dataclass(frozen=True)
 class DemoRow:
@@ -47,7 +49,11 @@ def _have(module: str) -> bool:
 
 def run_demo(out: str | Path, *, size_px: int = 512, quick: bool = False,
              on_row: Callable[[DemoRow], None] | None = None) -> list[DemoRow]:
-    """Run the chain in ``out`` and return the table rows (also passed to ``on_row``)."""
+    """Run the chain in ``out`` and return the table rows (also passed to ``on_row``).
+
+    A step that fails with an :class:`RtiacqError` is shown as failed and the chain goes on
+    with what it has (the fits fall back to the simulator's nominal ``lights.lp``).
+    """
     from rtiacq import _demo_steps as steps
 
     ctx = DemoContext(out=Path(out), size_px=size_px, quick=quick)
@@ -58,7 +64,10 @@ def run_demo(out: str | Path, *, size_px: int = 512, quick: bool = False,
             row = DemoRow(name, 0.0, "skipped: not built yet")
         else:
             t0 = time.perf_counter()
-            result, error = fn(ctx)
+            try:
+                result, error = fn(ctx)
+            except RtiacqError as exc:
+                result, error = f"failed: {exc}", ""
             row = DemoRow(name, time.perf_counter() - t0, result, error)
         rows.append(row)
         if on_row is not None:

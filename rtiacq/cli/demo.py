@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from rtiacq.cli._common import Reporter, add_output_options
+from rtiacq.core.errors import InputError
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -17,7 +18,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("rtiacq-demo"),
                    help="folder for everything the demo writes (default ./rtiacq-demo)")
     p.add_argument("--size", type=int, default=512, help="frame size in pixels (default 512)")
-    p.add_argument("--quick", action="store_true", help="smaller scene, fewer models")
+    p.add_argument("--quick", action="store_true", help="a 256 px scene and no RBF: about half a minute")
     add_output_options(p)
     return p
 
@@ -26,7 +27,9 @@ def run(args: argparse.Namespace) -> int:
     from rtiacq.demo import run_demo
 
     rep = Reporter(args)
-    size = min(args.size, 256) if args.quick else args.size
+    if args.size < 256:
+        raise InputError(f"--size {args.size} is too small for the demo scene; use 256 or more")
+    size = 256 if args.quick else args.size
     rep.say(f"rtiacq demo: writing to {args.out}")
     header = f"{'step':<12} {'time':>8}  {'result':<64} error vs truth"
     rep.say(header)
@@ -37,4 +40,8 @@ def run(args: argparse.Namespace) -> int:
 
     rows = run_demo(args.out, size_px=size, quick=args.quick, on_row=show)
     rep.emit_json({"out": str(args.out), "rows": [r.__dict__ for r in rows]})
+    failed = [r.step for r in rows if r.result.startswith("failed")]
+    if failed:
+        rep.say(f"rtiacq demo: {len(failed)} step(s) failed: {', '.join(failed)}")
+        return 1
     return 0
