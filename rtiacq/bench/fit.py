@@ -95,6 +95,7 @@ def fit_once(folder: Path, model: str, out: Path) -> float:
 
 
 _CHILD = """
+import resource
 import sys
 from rtiacq.cli import main
 rc = main(sys.argv[1:])
@@ -104,7 +105,7 @@ try:
         if line.startswith("VmHWM:"):
             hwm = float(line.split()[1]) / 1024.0
 except OSError:
-        hwm = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    hwm = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 print(f"VmHWM_MiB {hwm:.1f}", file=sys.stderr)
 sys.exit(rc)
 """
@@ -176,8 +177,12 @@ def main(argv: list[str] | None = None) -> int:
         cols = ["run", "decode_s", "open_s"] + [c for m in models for c in (f"fit {m} s", f"{m} / decode")]
         print(f"\n== rtiacq fit on {args.frames} frames of {args.size}x{args.size} "
               f"(decode + fit + model folder) vs decode only; peak RSS {peak_rss_mb():.0f} MiB")
-        print("decode_s: sequential read_image of every frame (the baseline); open_s: "
-              "MLIC.from_folder alone (threaded decode, for information)")
+        print("baseline decode_s: rtiacq.core.imageio.read_image of every frame in turn on one "
+              "thread (cv2.imdecode + BGR->RGB, files already in the page cache), measured in "
+              "the same run right before the fits; open_s: MLIC.from_folder alone (threaded "
+              "decode into the stack, for information); fit MODEL s: "
+              "rtiacq.pipeline.fit_folder, i.e. the whole `rtiacq fit` (find inputs, decode, "
+              "fit, write the model folder)")
         print_table(rows + [best, med], cols)
         print("ratios: 'best' = best fit time / best decode time; 'median of runs' = median "
               "of the per-run ratios (decode and fits measured back to back in each run)")

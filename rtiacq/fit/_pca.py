@@ -91,7 +91,8 @@ def _project_native(stack: Stack, E: np.ndarray, mu: np.ndarray, scale: float,
         return v0, v1, q.reshape(h, W, planes, 1), sq, cnt
 
     sq, cnt = 0.0, 0
-    for v0, v1, band, s, c in ordered_map(work, row_bands(H, fast_rows(n, W))):
+    rows = fast_rows(n, W, on_disk=bool(getattr(stack, "on_disk", False)))
+    for v0, v1, band, s, c in ordered_map(work, row_bands(H, rows)):
         sink.write(v0, v1, band)
         sq += s
         cnt += c

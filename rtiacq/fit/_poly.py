@@ -153,7 +153,8 @@ def _fit_native(stack: Stack, design: np.ndarray, pinv: np.ndarray, lev: np.ndar
         return v0, v1, band, sq, cnt, loo, X.size
 
     sq, cnt, loo_sq = 0.0, 0, 0.0
-    for v0, v1, band, s, c, lo, size in ordered_map(work, row_bands(H, fast_rows(n, W))):
+    rows = fast_rows(n, W, on_disk=bool(getattr(stack, "on_disk", False)))
+    for v0, v1, band, s, c, lo, size in ordered_map(work, row_bands(H, rows)):
         sink.write(v0, v1, band)
         sq += s
         cnt += c

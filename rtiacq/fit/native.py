@@ -36,9 +36,15 @@ def native_scale(stack: Any, lights: Any, fit_space: str) -> float | None:
     return 1.0 / float(np.iinfo(dt).max)
 
 
-def fast_rows(n: int, width: int, *, channels: int = 3) -> int:
-    """Rows per band so that a float32 (N, rows, W, channels) band is about BAND_BYTES."""
-    return int(max(1, BAND_BYTES // max(1, n * width * channels * 4)))
+#: Rows per band at least, for a stack in the on-disk cache (fewer, longer file reads).
+ON_DISK_ROWS = 32
+
+
+def fast_rows(n: int, width: int, *, channels: int = 3, on_disk: bool = False) -> int:
+    """Rows per band so that a float32 (N, rows, W, channels) band is about BAND_BYTES
+    (at least ON_DISK_ROWS when the samples are read from the on-disk cache)."""
+    rows = int(max(1, BAND_BYTES // max(1, n * width * channels * 4)))
+    return max(rows, ON_DISK_ROWS) if on_disk else rows
 
 
 def row_bands(height: int, rows: int) -> list[tuple[int, int]]:
