@@ -36,7 +36,7 @@ from calibration.reflection import (
 )
 from calibration.scan import StackScan, scan_frames
 from calibration.spheres import Sphere, crop_box, detect_spheres, refine_sphere, renumber
-from calibration.vet import drop_rejected
+from calibration.vet import drop_rejected, rejection_summary
 from rtiacq.core.errors import CalibrationError
 from rtiacq.core.lightfield import LightField
 
@@ -306,10 +306,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
             spheres, all_hl, [dirs, unc, normals], dirs)
         s_count = len(spheres)
         if rejected:
-            steps.append(Step("vet_spheres", True, f"{len(rejected)} candidate(s) rejected by "
-                              f"their highlights: " + "; ".join(
-                                  f"({r.center_px[0]:.0f}, {r.center_px[1]:.0f}) r "
-                                  f"{r.radius_px:.0f}: {r.reason}" for r in rejected), tick()))
+            steps.append(Step("vet_spheres", True, rejection_summary(rejected), tick()))
     overlays = {}
     for s in spheres:
         box = crop_box(s.center_px, s.radius_px, scan.size_px, margin=1.2)

@@ -122,3 +122,10 @@ def drop_rejected(spheres: list, highlights: list, arrays: list[np.ndarray],
     new_spheres = [replace(spheres[i], id=j + 1) for j, i in enumerate(kept)]
     new_hl = [[replace(h, sphere=j + 1) for h in highlights[i]] for j, i in enumerate(kept)]
     return new_spheres, new_hl, [a[kept] for a in arrays], rejected
+
+
+def rejection_summary(rejected: list[Rejection]) -> str:
+    """One line for ``calibration.json`` ``steps``: each rejected candidate and why."""
+    return (f"{len(rejected)} candidate(s) rejected by their highlights: " + "; ".join(
+        f"({r.center_px[0]:.0f}, {r.center_px[1]:.0f}) r {r.radius_px:.0f}: {r.reason}"
+        for r in rejected))

@@ -94,13 +94,17 @@ def test_marble_automatic_agreement_and_report(marble, tmp_path):
     doc = json.loads((tmp_path / "cal" / "calibration.json").read_text())
     worst = doc["least_certain_frames"]
     assert worst and all(w["why"] for w in worst)
-    # measured 1.37°: the automatic rim fit sits ~4 px from Relight's 3-click circle
+    # measured 1.36°: the automatic rim fit sits ~4 px from Relight's 3-click circle
     assert mean <= 1.5
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="target 1.0°, measured 1.37°: the fitted rim "
-                   "(RMS 2.8 px) differs from the user's 3-point circle in the .relight")
+@pytest.mark.xfail(strict=False, reason="target 1.0°, measured 1.36° (max 2.49°); with "
+                   "the .relight circle our highlights give 0.30°, so the gap is the circle: "
+                   "the marble's rim is a soft ramp ~12-16 px wide (full size) in the stack "
+                   "median; our fit takes its steepest point (the middle of the blur), the "
+                   "user's 3 clicks sit on its outer end (radius +5 px, centre 3.8 px off, "
+                   "coinciding on the left side only)")
 def test_marble_automatic_within_one_degree(marble):
     res = calibrate(marble, CalibrationOptions(align="off"))
     ref = _relight_dirs(marble)
