@@ -112,10 +112,16 @@ def test_marble_automatic_within_one_degree(marble):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="measured 15° (sphere 1) / 34° (sphere 2) from "
-                   "info.json: no circle reproduces RelightLab's lights from these highlights "
-                   "(best fit still 11–14° off), so its lights come from another model; "
-                   "rtiacq's lights nonetheless relight better (leave-one-out test)")
+@pytest.mark.xfail(strict=False, reason="measured 22.9° (sphere 1) / 36.8° (sphere 2) / "
+                   "21.8° fused from info.json. Checked and excluded: frame order (best "
+                   "permutation 20.2°), y or x flips and any azimuth rotation/mirror (≥ 19.6°), "
+                   "normalised 3D positions from the image centre (29.6°), the IMX708 "
+                   "pinhole (4.74 mm / 6.45 mm: worse, 35°/49°), sphere radii ×0.9–1.4 "
+                   "(≥ 20°); Relight's sphere_N.png crops are 0.79× our fitted diameters for "
+                   "both spheres, as for the marble (0.77×), so the circles agree. The "
+                   "elevation differences scatter ±16° with no bias: RelightLab's highlights "
+                   "on these small glass spheres differ; rtiacq's lights relight better "
+                   "(leave-one-out HSH3 30.53 vs 30.17 dB)")
 def test_coin_two_spheres_within_1_5_degrees(coin):
     ref = np.array(json.loads((coin / "output" / "info.json").read_text())["lights"])
     ref = ref.reshape(-1, 3)
