@@ -19,7 +19,7 @@ CASES = [
     ((256, 256), 60, "multi", 1, "auto"),
     pytest.param((256, 256), 60, "multi", 2, "auto", marks=pytest.mark.slow),
     ((256, 256), 60, "metal", 1, "auto"),
-    ((256, 256), 60, "gold", 2, "auto"),
+    pytest.param((256, 256), 60, "gold", 2, "auto", marks=pytest.mark.slow),
     pytest.param((256, 256), 60, "ceramic", 2, "auto", marks=pytest.mark.slow),
     # ceramic seed 1 trips the drift measurement (false sub-pixel drifts applied to some
     # frames: alignment's part); with alignment off the spheres and lights are right
