@@ -77,7 +77,7 @@ def _project_native(stack: Stack, E: np.ndarray, mu: np.ndarray, scale: float,
         v0, v1 = vv
         h = v1 - v0
         Xc = float_planes(stack.native_band(v0, v1)).reshape(3 * n, h * W)   # (3N, P)
-        q = Xc.T @ Ecat.T                                                  # (P, M)
+        q = Xc.T @ Ecat.T                                                  # (P, M), new
         q -= off
         sub = np.nonzero((np.arange(v0, v1) % _RES_ROWS) == 0)[0]
         sq, cnt = 0.0, 0

@@ -26,6 +26,7 @@ from rtiacq.fit.native import (
     native_scale,
     ordered_map,
     row_bands,
+    scratch,
 )
 from rtiacq.fit.sinks import ArraySink, CoeffSink
 
@@ -136,7 +137,7 @@ def _fit_native(stack: Stack, design: np.ndarray, pinv: np.ndarray, lev: np.ndar
         v0, v1 = vv
         h = v1 - v0
         X = float_band(stack.native_band(v0, v1))                          # (N, h, W, 3)
-        cf = p32 @ X.reshape(n, -1)                                        # (K, h·W·3)
+        cf = np.matmul(p32, X.reshape(n, -1), out=scratch("coeffs", (terms, X[0].size)))
         band = interleave_terms(cf, h, W, 3)
         sub = np.nonzero((np.arange(v0, v1) % _RESIDUAL_STRIDE) == 0)[0]
         sq = loo = 0.0

@@ -11,6 +11,7 @@ per band into a small cache-friendly buffer, and the bands are processed by a fe
 from __future__ import annotations
 
 import os
+import threading
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ThreadPoolExecutor
@@ -52,19 +53,38 @@ def row_bands(height: int, rows: int) -> list[tuple[int, int]]:
     return [(v0, min(height, v0 + rows)) for v0 in range(0, height, rows)]
 
 
+_SCRATCH = threading.local()
+
+
+def scratch(name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """A float32 work array of ``shape`` reused by the calling thread (no page faults of a
+    fresh allocation per band). Its contents are overwritten by the next call with ``name``
+    on this thread: never hand it out of the band worker."""
+    bufs = getattr(_SCRATCH, "bufs", None)
+    if bufs is None:
+        bufs = _SCRATCH.bufs = {}
+    size = int(np.prod(shape))
+    buf = bufs.get(name)
+    if buf is None or buf.size < size:
+        buf = bufs[name] = np.empty(size, np.float32)
+    return buf[:size].reshape(shape)
+
+
 def float_band(frames: list[np.ndarray]) -> np.ndarray:
-    """Stack N native (h, W, 3) arrays into one float32 (N, h, W, 3) band (values unscaled)."""
-    out = np.empty((len(frames),) + frames[0].shape, np.float32)
+    """Stack N native (h, W, 3) arrays into one float32 (N, h, W, 3) band (values unscaled),
+    in this thread's scratch buffer ``"band"``."""
+    out = scratch("band", (len(frames),) + frames[0].shape)
     for i, f in enumerate(frames):
         np.copyto(out[i], f, casting="unsafe")
     return out
 
 
 def float_planes(frames: list[np.ndarray]) -> np.ndarray:
-    """De-interleave N native (h, W, 3) arrays into float32 (3, N, h·W) colour planes."""
+    """De-interleave N native (h, W, 3) arrays into float32 (3, N, h·W) colour planes, in this
+    thread's scratch buffer ``"planes"``."""
     n = len(frames)
     h, w, _ = frames[0].shape
-    out = np.empty((3, n, h, w), np.float32)
+    out = scratch("planes", (3, n, h, w))
     for i, f in enumerate(frames):
         for c in range(3):
             np.copyto(out[c, i], f[:, :, c], casting="unsafe")
