@@ -56,17 +56,18 @@ def row_bands(height: int, rows: int) -> list[tuple[int, int]]:
 _SCRATCH = threading.local()
 
 
-def scratch(name: str, shape: tuple[int, ...]) -> np.ndarray:
-    """A float32 work array of ``shape`` reused by the calling thread (no page faults of a
-    fresh allocation per band). Its contents are overwritten by the next call with ``name``
-    on this thread: never hand it out of the band worker."""
+def scratch(name: str, shape: tuple[int, ...], dtype: Any = np.float32) -> np.ndarray:
+    """A work array of ``shape`` and ``dtype`` (float32 by default) reused by the calling
+    thread (no page faults of a fresh allocation per band). Its contents are overwritten by
+    the next call with ``name`` on this thread: never hand it out of the band worker."""
     bufs = getattr(_SCRATCH, "bufs", None)
     if bufs is None:
         bufs = _SCRATCH.bufs = {}
+    dt = np.dtype(dtype)
     size = int(np.prod(shape))
     buf = bufs.get(name)
-    if buf is None or buf.size < size:
-        buf = bufs[name] = np.empty(size, np.float32)
+    if buf is None or buf.size < size or buf.dtype != dt:
+        buf = bufs[name] = np.empty(size, dt)
     return buf[:size].reshape(shape)
 
 
@@ -81,13 +82,18 @@ def float_band(frames: list[np.ndarray]) -> np.ndarray:
 
 def float_planes(frames: list[np.ndarray]) -> np.ndarray:
     """De-interleave N native (h, W, 3) arrays into float32 (3, N, h·W) colour planes, in this
-    thread's scratch buffer ``"planes"``."""
+    thread's scratch buffer ``"planes"`` (OpenCV's split at native depth, then one contiguous
+    conversion: about twice as fast as a strided converting copy)."""
+    import cv2
+
     n = len(frames)
     h, w, _ = frames[0].shape
-    out = scratch("planes", (3, n, h, w))
+    nat = scratch("planes-native", (3, n, h, w), frames[0].dtype)
     for i, f in enumerate(frames):
-        for c in range(3):
-            np.copyto(out[c, i], f[:, :, c], casting="unsafe")
+        for c, plane in enumerate(cv2.split(np.ascontiguousarray(f))):
+            nat[c, i] = plane
+    out = scratch("planes", (3, n, h, w))
+    np.copyto(out, nat, casting="unsafe")
     return out.reshape(3, n, h * w)
 
 
