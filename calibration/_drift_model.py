@@ -92,7 +92,8 @@ def _loo_predictions(stack: np.ndarray, basis: np.ndarray, weights: np.ndarray) 
 
 def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions: np.ndarray,
                       *, margin: int, size: tuple[int, int], iterations: int = 8,
-                      blur_px: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+                      blur_px: float = 0.5, shadow_fraction: float = 0.3
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """Refined drifts (N, 2) relative to frame 1, and each frame's last correction (N,) px.
 
     Parameters
@@ -105,6 +106,16 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         Light direction per frame (nominal or calibrated; a degree off does not matter).
     margin : int
     size : (w, h) of the working region.
+    blur_px : float
+        Gaussian blur of the crops before fitting (px). Measured on the simulated stone
+        (tests/calibration/test_align.py): 0.5 px gives max errors 0.13 px (20 px drifts) and
+        0.14 px (stationary); 1.0 px 0.17 / 0.16; 2.0 px 0.40; 0 px 0.10 / 0.25 (noise
+        then dominates the low-elevation frames). A 9- or 16-term basis instead of the 6-term
+        PTM was worse (0.27 / 0.65 px: the leave-one-out fit overfits).
+    shadow_fraction : float
+        Samples darker than this fraction of the pixel's median are left out of the fits
+        (cast shadows); 0.5 was worse (0.21–0.23 px). A local fit (other frames weighted
+        by a 35° Gaussian of their light's angle) was much worse (0.6–0.75 px).
     """
     n = len(crops)
     s = np.asarray(shifts_px, np.float64).copy()
@@ -119,7 +130,7 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         flat = stack.reshape(n, -1).astype(np.float64)
         med = np.median(flat, axis=0)
         top = float(np.percentile(flat, 99.9))
-        lit = ((flat > 0.3 * med[None]) & (flat < 0.98 * top)).astype(np.float64)
+        lit = ((flat > shadow_fraction * med[None]) & (flat < 0.98 * top)).astype(np.float64)
         pred_all = _loo_predictions(flat, b, lit)
         corr = np.zeros((n, 2))
         for i in range(n):
