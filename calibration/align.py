@@ -23,9 +23,10 @@ Limits (measured, tests/calibration/test_align.py): on a textured relief lit fro
 SynthRTI directions the graph alone is within 0.13 px (mean 0.04). On the simulator's
 untextured stone relief the graph alone is biased by up to ~1 px at 10° elevation (a shading
 feature appears displaced toward or away from its light; no pairwise match of differently lit
-images can tell that from a drift); given the lights, the PTM refinement brings it to 0.17 px
-max (mean 0.05) for 20 px drifts and 0.16 px on a stack that did not move. Scenes with strong
-specular materials (the simulator's ``multi``) still measure up to ~0.8 px.
+images can tell that from a drift); given the lights, the PTM refinement brings it to 0.13 px
+max (mean 0.04) for 20 px drifts and 0.14 px on a stack that did not move. Scenes with strong
+specular materials (the simulator's ``multi``) still measure up to 0.52 px on a stationary
+stack and 1.15 px (the overhead light's frame) with 20 px drifts.
 
 Streaming: :meth:`DriftEstimator.add` takes each frame as it is decoded and keeps only the
 small working crop of its signal (default a central square of 192 px plus the margin, at full

@@ -128,7 +128,7 @@ def _measure(sc, frames, *, lights):
 @pytest.mark.slow
 def test_simulated_stationary_stone_not_registered_with_lights():
     """With the lights, each frame is matched to its leave-one-out PTM prediction (measured
-    max 0.16 px on a stack that did not move): below the 0.25 px dead band."""
+    max |drift| 0.156 px on a stack that did not move): below the 0.25 px dead band."""
     sc, frames = _simulated(0)
     res = _measure(sc, frames, lights=True)
     mag = np.linalg.norm(res.shifts_px, axis=1)
@@ -137,17 +137,18 @@ def test_simulated_stationary_stone_not_registered_with_lights():
 
 
 @pytest.mark.slow
-def test_simulated_drift_20px_with_lights_within_0p25px():
+def test_simulated_drift_20px_with_lights_within_0p15px():
+    """Measured: max 0.129 px, mean 0.041 px (per component) for drifts up to 20 px."""
     sc, frames = _simulated(20)
     res = _measure(sc, frames, lights=True)
     err = np.abs(res.shifts_px - sc.drift_px)
     print(f"drift 20 px, with lights: error max {err.max():.3f} px, mean {err.mean():.3f} px")
-    assert err.max() <= 0.25 and err.mean() <= 0.08
+    assert err.max() <= 0.15 and err.mean() <= 0.05
     assert plan_registration(res.shifts_px).applied
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured max 0.15 px with lights (0.1 px asked): the "
+@pytest.mark.xfail(strict=True, reason="measured max 0.129 px with lights (0.1 px asked): the "
                    "PTM prediction misses cast shadows and part of the relief's shading")
 def test_simulated_drift_20px_within_0p1px():
     sc, frames = _simulated(20)
@@ -165,7 +166,7 @@ def test_simulated_stationary_not_registered_without_lights():
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="material multi (metal, gold): specular frames the "
-                   "PTM cannot predict; measured up to ~0.8 px on a stationary stack")
+                   "PTM cannot predict; measured up to 0.52 px on a stationary stack")
 def test_simulated_multi_material_stationary_not_registered():
     sc, frames = _simulated(0, "multi")
     assert not plan_registration(_measure(sc, frames, lights=True).shifts_px).applied
