@@ -170,3 +170,40 @@ def test_simulated_stationary_not_registered_without_lights():
 def test_simulated_multi_material_stationary_not_registered():
     sc, frames = _simulated(0, "multi")
     assert not plan_registration(_measure(sc, frames, lights=True).shifts_px).applied
+
+
+def _calibration_decision(drift_px):
+    """The calibration entry point's alignment path (drift_report, then verify_shifts with
+    the true spheres) on the 256 px simulated stone: the shifts it would apply."""
+    from types import SimpleNamespace
+
+    from calibration.drift_use import drift_report, verify_shifts
+    from calibration.scan import scan_frames
+    from calibration.spheres import Sphere
+
+    sc, frames = _simulated(drift_px)
+    native = [np.rint(np.clip(f, 0, 1) * 65535).astype(np.uint16) for f in frames]
+    scan = scan_frames(lambda i: native[i], len(native), encoding="linear")
+    rep = drift_report(scan, SimpleNamespace(align="auto", drift_threshold_px=0.25))
+    used = rep["_shifts"]
+    if rep["applied"]:
+        spheres = [Sphere(k + 1, s.center_px, s.radius_px) for k, s in enumerate(sc.spheres)]
+        used, _rejected = verify_shifts(scan, spheres, used, 0.25)
+    return sc, np.asarray(used)
+
+
+def test_calibration_path_stationary_stack_not_registered():
+    """Without lights the scene measurement of the stationary stone reads up to ~1 px; the
+    rim check against the stack median rejects all of it: nothing is registered."""
+    _sc, used = _calibration_decision(0)
+    assert not np.any(used)
+
+
+def test_calibration_path_20px_drift_registered():
+    """Drifts > 3 px are kept as measured (graph only, no lights in the entry point yet).
+    Measured: 41 of the 48 drifted frames shifted, error max 0.78 px on those."""
+    sc, used = _calibration_decision(20)
+    on = np.any(used != 0, axis=1)
+    err = np.abs(used[on] - sc.drift_px[on])
+    print(f"calibration path, 20 px: {on.sum()} frames shifted, error max {err.max():.3f} px")
+    assert on.sum() >= 36 and err.max() <= 1.0
