@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -26,21 +29,29 @@ def read_raw(path: str | os.PathLike, *,
     white balance: ``raw_wb`` (R, G, B, G2) multipliers, by default the camera model's
     daylight ones, so every frame of a stack gets the same balance.
     """
+    rawpy = _raw_module()
+    with _open_raw(path) as raw:
+        wb = list(raw_wb) if raw_wb is not None else _default_wb(raw)
+        rgb = raw.postprocess(gamma=(1, 1), no_auto_bright=True, output_bps=16,
+                              use_camera_wb=False, use_auto_wb=False, user_wb=wb,
+                              output_color=rawpy.ColorSpace.sRGB)
+    return np.ascontiguousarray(rgb, dtype=np.uint16)
+
+
+@contextmanager
+def _open_raw(path: str | os.PathLike) -> Iterator[Any]:
+    """``rawpy.imread`` with every LibRaw failure turned into one ``InputError``."""
     p = Path(path)
     rawpy = _raw_module()
     if not p.exists():
         raise InputError("image file not found", path=p)
     try:
         with rawpy.imread(str(p)) as raw:
-            wb = list(raw_wb) if raw_wb is not None else _default_wb(raw)
-            rgb = raw.postprocess(gamma=(1, 1), no_auto_bright=True, output_bps=16,
-                                  use_camera_wb=False, use_auto_wb=False, user_wb=wb,
-                                  output_color=rawpy.ColorSpace.sRGB)
+            yield raw
     except (rawpy.LibRawError, OSError, ValueError) as exc:
         name = type(exc).__name__
         raise InputError(f"unknown or unreadable camera RAW ({name}); convert it to 16-bit "
                          f"TIFF or DNG", path=p) from None
-    return np.ascontiguousarray(rgb, dtype=np.uint16)
 
 
 def _default_wb(raw) -> list[float]:
@@ -55,15 +66,7 @@ def _default_wb(raw) -> list[float]:
 
 def raw_size(path: str | os.PathLike) -> tuple[int, int]:
     """(W, H) of a RAW as :func:`read_raw` decodes it (flip applied)."""
-    p = Path(path)
-    rawpy = _raw_module()
-    if not p.exists():
-        raise InputError("image file not found", path=p)
-    try:
-        with rawpy.imread(str(p)) as raw:
-            s = raw.sizes
-            w, h = int(s.width), int(s.height)
-            return (h, w) if s.flip in (5, 6) else (w, h)
-    except (rawpy.LibRawError, OSError, ValueError):
-        raise InputError("unknown or unreadable camera RAW; convert it to 16-bit TIFF or DNG",
-                         path=p) from None
+    with _open_raw(path) as raw:
+        s = raw.sizes
+        w, h = int(s.width), int(s.height)
+    return (h, w) if s.flip in (5, 6) else (w, h)
