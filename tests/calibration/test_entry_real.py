@@ -112,20 +112,32 @@ def test_marble_automatic_within_one_degree(marble):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="measured 22.9° (sphere 1) / 36.8° (sphere 2) / "
-                   "21.8° fused from info.json. Checked and excluded: frame order (best "
-                   "permutation 20.2°), y or x flips and any azimuth rotation/mirror (≥ 19.6°), "
-                   "normalised 3D positions from the image centre (29.6°), the IMX708 "
-                   "pinhole (4.74 mm / 6.45 mm: worse, 35°/49°), sphere radii ×0.9–1.4 "
-                   "(≥ 20°); Relight's sphere_N.png crops are 0.79× our fitted diameters for "
-                   "both spheres, as for the marble (0.77×), so the circles agree. The "
-                   "elevation differences scatter ±16° with no bias: RelightLab's highlights "
-                   "on these small glass spheres differ; rtiacq's lights relight better "
-                   "(leave-one-out HSH3 30.53 vs 30.17 dB)")
+@pytest.mark.xfail(strict=False, reason="cause found: the sphere circles, not the "
+                   "highlights nor the frame order. These are small glass (transparent) "
+                   "balls: the bright highlight cluster sits in an inner dark disc inside a "
+                   "larger glass outline (r ~120 px), so the rim is ambiguous. Relight's "
+                   "sphere_N.png is its inner box (2 r sin 50 deg, alpha = disc); matched "
+                   "into the stack max (corr 0.74/0.63) it puts Relight's circles at "
+                   "(337, 1495) r 86.2 and (4403, 1601) r 64.0 px; ours are (335.1, 1480.5) "
+                   "r 83.4 and (4419.0, 1589.5) r 60.1: 15 and 20 px off. With Relight's "
+                   "circles, Relight's own highlight rule (qGray >= 240 lowered to 0.5 pct "
+                   "of the box, barycentre, shrinking window) reproduces info.json to 1.09 "
+                   "deg mean (info.json = mean of the two sphere directions; each sphere "
+                   "alone 12 deg); our highlights (default run) lie 0.6 / 2.7 px (median) "
+                   "from those; our pipeline with Relight's circles (align off): 12.1 / "
+                   "14.3 deg per sphere, 5.7 deg fused (near model), 3.7 deg as the mean "
+                   "of the sphere directions; with our circles 21.8 deg. The near-model "
+                   "ray residual is 14.8 deg (ours) and 22.2 deg (Relight's circles): "
+                   "neither circle is physically consistent, i.e. a mirror-sphere model "
+                   "fits these glass balls poorly. Excluded before: frame order, flips, "
+                   "rotations, the IMX708 pinhole, radius scaling; rtiacq's lights relight "
+                   "better (leave-one-out HSH3 30.53 vs 30.17 dB)")
 def test_coin_two_spheres_within_1_5_degrees(coin):
     ref = np.array(json.loads((coin / "output" / "info.json").read_text())["lights"])
     ref = ref.reshape(-1, 3)
-    res = calibrate(coin, CalibrationOptions())
+    # Relight measures every highlight against one fixed circle per sphere: no drift
+    # correction (as for the marble; with it the frames' 1-10 px shifts move the lights)
+    res = calibrate(coin, CalibrationOptions(align="off"))
     assert len(res.spheres) == 2
     for k, s in enumerate(res.spheres):
         _report(f"coin, sphere {s.id} alone", angle_deg(res.sphere_directions[k], ref), ref)
