@@ -90,9 +90,28 @@ def _loo_predictions(stack: np.ndarray, basis: np.ndarray, weights: np.ndarray) 
     return (fitted.T - lev * stack) / (1.0 - lev)
 
 
+def _lit_weights(flat: np.ndarray, size: tuple[int, int], shadow_fraction: float,
+                 mask: np.ndarray | None, erode_px: int) -> np.ndarray:
+    """(N, P) 0/1 weights: lit (above ``shadow_fraction`` of the pixel's median, below
+    clipping), inside ``mask``, and at least ``erode_px`` from any unlit pixel (a cast
+    shadow's edge moves with the light and no PTM predicts it)."""
+    w, h = size
+    med = np.median(flat, axis=0)
+    top = float(np.percentile(flat, 99.9))
+    lit = (flat > shadow_fraction * med[None]) & (flat < 0.98 * top)
+    if mask is not None:
+        lit &= np.asarray(mask, bool).reshape(1, -1)
+    if erode_px > 0:
+        k = np.ones((2 * erode_px + 1, 2 * erode_px + 1), np.uint8)
+        lit = np.stack([cv2.erode(m.reshape(h, w).astype(np.uint8), k,
+                                  borderType=cv2.BORDER_REPLICATE).ravel() > 0 for m in lit])
+    return lit.astype(np.float64)
+
+
 def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions: np.ndarray,
                       *, margin: int, size: tuple[int, int], iterations: int = 8,
-                      blur_px: float = 0.5, shadow_fraction: float = 0.3
+                      blur_px: float = 0.5, shadow_fraction: float = 0.3,
+                      mask: np.ndarray | None = None, erode_px: int = 0
                       ) -> tuple[np.ndarray, np.ndarray]:
     """Refined drifts (N, 2) relative to frame 1, and each frame's last correction (N,) px.
 
@@ -116,6 +135,12 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         Samples darker than this fraction of the pixel's median are left out of the fits
         (cast shadows); 0.5 was worse (0.21–0.23 px). A local fit (other frames weighted
         by a 35° Gaussian of their light's angle) was much worse (0.6–0.75 px).
+    mask : (h, w) bool, optional
+        Pixels of the working region (frame 1's grid) to use; False ones (e.g. the
+        reflective spheres, whose moving highlights no PTM predicts) are left out of the
+        fits and of the matching.
+    erode_px : int
+        Also leave out pixels this close to an unlit one (cast-shadow edges); 0 = off.
     """
     n = len(crops)
     s = np.asarray(shifts_px, np.float64).copy()
@@ -128,9 +153,7 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     for _ in range(iterations):
         stack = np.stack([_aligned(c, s[i], margin, (w, h)) for i, c in enumerate(blurred)])
         flat = stack.reshape(n, -1).astype(np.float64)
-        med = np.median(flat, axis=0)
-        top = float(np.percentile(flat, 99.9))
-        lit = ((flat > shadow_fraction * med[None]) & (flat < 0.98 * top)).astype(np.float64)
+        lit = _lit_weights(flat, (w, h), shadow_fraction, mask, erode_px)
         pred_all = _loo_predictions(flat, b, lit)
         corr = np.zeros((n, 2))
         for i in range(n):
@@ -150,3 +173,56 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         if last.max() < 2e-3:
             break
     return s, last
+
+
+def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions: np.ndarray,
+                      *, margin: int, size: tuple[int, int], mask: np.ndarray | None = None,
+                      blur_px: float = 1.0, jump_px: float = 1.0, min_score: float = 0.5,
+                      erode_px: int = 3) -> tuple[np.ndarray, int]:
+    """Whole-pixel re-start for frames whose starting drift is far off (the graph's
+    unreliable frames can be several px wrong; the Gauss–Newton refinement only converges
+    from within ~1–2 px).
+
+    Each frame's leave-one-out PTM prediction (its own lighting, frame 1's grid) is located
+    in the frame's crop by normalised cross-correlation over the whole margin (sub-pixel by
+    a parabola through the peak). A frame's start is replaced when the match scores at
+    least ``min_score`` and lies more than ``jump_px`` from the start.
+
+    Returns
+    -------
+    shifts : (N, 2) float64, relative to frame 1
+    replaced : int
+        How many frames got a new start.
+    """
+    n = len(crops)
+    s = np.asarray(shifts_px, np.float64).copy()
+    b = _ptm_basis(directions)
+    w, h = size
+    blurred = [cv2.GaussianBlur(c, (0, 0), blur_px) for c in crops]
+    stack = np.stack([_aligned(c, s[i], margin, (w, h)) for i, c in enumerate(blurred)])
+    flat = stack.reshape(n, -1).astype(np.float64)
+    lit = _lit_weights(flat, (w, h), 0.3, mask, erode_px)
+    pred_all = _loo_predictions(flat, b, lit)
+    replaced = 0
+    for i in range(1, n):
+        keep = lit[i].reshape(h, w).astype(np.float32)
+        if keep.mean() < 0.2:
+            continue
+        pred = np.where(keep > 0, pred_all[i].reshape(h, w), 0.0).astype(np.float32)
+        score = cv2.matchTemplate(blurred[i], pred, cv2.TM_CCOEFF_NORMED, mask=keep)
+        score = np.nan_to_num(score, nan=-1.0, posinf=-1.0, neginf=-1.0)
+        _lo, best, _lp, (x, y) = cv2.minMaxLoc(score)
+        fx, fy = float(x), float(y)
+        if 0 < x < score.shape[1] - 1:
+            a, c, e = score[y, x - 1], score[y, x], score[y, x + 1]
+            den = a - 2 * c + e
+            fx += 0.5 * (a - e) / den if den < 0 else 0.0
+        if 0 < y < score.shape[0] - 1:
+            a, c, e = score[y - 1, x], score[y, x], score[y + 1, x]
+            den = a - 2 * c + e
+            fy += 0.5 * (a - e) / den if den < 0 else 0.0
+        cand = np.array([fx - margin, fy - margin])
+        if best >= min_score and np.hypot(*(cand - s[i])) > jump_px:
+            s[i] = cand
+            replaced += 1
+    return s - s[0], replaced

@@ -1,9 +1,16 @@
 """Using the measured drift (calibration.align) in calibration: which shifts to trust.
 
-The scene's drift measurement is used for a frame only when it is self-consistent, exceeds
-the dead band, and the spheres' rims moved by the same amount (phase correlation of the
-rim crops' gradients against the stack median): what calibration needs is where each
-sphere sits in each frame.
+:func:`drift_report` measures the scene's drift without lights (the graph of pairwise
+matches, biased by up to ~1 px on an untextured relief, several px on a frame the graph
+calls inconsistent). :func:`verify_shifts` keeps its shifts only when the spheres' rims
+moved by them too (or when over 3 px). Once the highlights give calibrated lights, the entry
+point calls :func:`refine_with_lights`: every frame is matched to its leave-one-out PTM
+prediction under those lights (``calibration._drift_model``) in a working square that avoids
+the spheres (what remains of them is masked out), after re-seeding far-off frames by
+matching the prediction over the whole margin; :func:`decide_refined` then applies the
+dead band on the refined drifts. Measured on 384 px simulated stone scenes (49 lights,
+JPEG; tests/calibration/test_align.py): 20 px drifts → error max 0.159 px, mean 0.050 px;
+stationary → largest 0.214 px, not registered.
 """
 
 from __future__ import annotations
@@ -45,7 +52,7 @@ def drift_report(scan: StackScan, options) -> dict:
             "reliable": reliable.tolist(),
             "warps": ([[[1.0, 0.0, -du], [0.0, 1.0, -dv]] for du, dv in used]
                       if apply else None),
-            "_shifts": used}
+            "_shifts": used, "_raw": shifts}
 
 
 def _grad(a: np.ndarray) -> np.ndarray:
@@ -91,3 +98,114 @@ def verify_shifts(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
             out[i] = 0.0
             rejected += 1
     return out, rejected
+
+
+_REFINE_WINDOW_PX = 256  # side of the refinement's working square (cost ∝ area)
+_REFINE_ITERATIONS = 6
+# frames over 2 MP: the refinement's fixed cost is set against decoding; 128 px and 4
+# iterations cost ~0.4× decode on the coin (41 frames of 12 MP)
+_LARGE_FRAME_PX = 2_000_000
+_LARGE_WINDOW_PX, _LARGE_ITERATIONS = 128, 4
+_ERODE_PX = 0  # eroding the lit mask by 2-3 px (cast-shadow edges) measured worse: 0.85-0.95 px
+_MIN_LIT_FRAMES = 8  # the leave-one-out PTM (6 terms) needs a few more frames than terms
+
+
+def _refine_region(scan: StackScan, spheres: list[Sphere], side: int, margin: int
+                   ) -> tuple[int, int, int, int, np.ndarray]:
+    """(u0, v0, w, h, mask): the working square nearest the frame centre that the spheres
+    cover least, and the (h, w) mask of its pixels outside every sphere (1.15 radius + 2 px).
+    (Choosing instead the square least often in cast shadow picked textureless background
+    and read up to 1.9 px on a stationary stack.)"""
+    w, h = scan.size_px
+    side = int(min(side, w - 2 * margin, h - 2 * margin))
+    best = None
+    for fu in np.linspace(0.0, 1.0, 7):
+        for fv in np.linspace(0.0, 1.0, 7):
+            u0 = int(round(margin + fu * (w - 2 * margin - side)))
+            v0 = int(round(margin + fv * (h - 2 * margin - side)))
+            vv, uu = np.mgrid[v0:v0 + side, u0:u0 + side]
+            keep = np.ones((side, side), bool)
+            for s in spheres:
+                r = 1.15 * float(s.radius_px) + 2.0
+                keep &= (uu - s.center_px[0]) ** 2 + (vv - s.center_px[1]) ** 2 > r * r
+            covered = 1.0 - float(keep.mean())
+            dist = np.hypot(u0 + side / 2 - w / 2, v0 + side / 2 - h / 2) / max(w, h)
+            key = (round(covered, 2), dist)
+            if best is None or key < best[0]:
+                best = (key, (u0, v0, side, side, keep))
+    return best[1]
+
+
+def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
+                       lights: np.ndarray, *, window_px: int | None = None,
+                       iterations: int | None = None) -> np.ndarray | None:
+    """(N, 2) drifts refined against each frame's leave-one-out PTM prediction under the
+    calibrated lights (``calibration._drift_model``), starting from ``shifts``; None when
+    fewer than 8 frames have a light.
+
+    The working square (``window_px``, linear light, full resolution) avoids the spheres
+    and masks out what of them remains in it. Frames without a light keep ``shifts``.
+    """
+    from calibration._drift_model import refine_with_model, reseed_with_model
+
+    lights = np.asarray(lights, np.float64)
+    lit = np.isfinite(lights).all(axis=1)
+    if lit.sum() < _MIN_LIT_FRAMES or not lit[0]:
+        return None
+    idx = np.nonzero(lit)[0]
+    m = int(np.ceil(float(np.abs(shifts).max()) if len(shifts) else 0.0)) + 4
+    large = scan.size_px[0] * scan.size_px[1] > _LARGE_FRAME_PX
+    window_px = window_px or (_LARGE_WINDOW_PX if large else _REFINE_WINDOW_PX)
+    iterations = iterations or (_LARGE_ITERATIONS if large else _REFINE_ITERATIONS)
+    u0, v0, rw, rh, keep = _refine_region(scan, spheres, window_px, m)
+    if rw < 32 or keep.mean() < 0.3:
+        return None
+    crops = [np.ascontiguousarray(scan.to_linear(scan.gray[i, v0 - m:v0 + rh + m,
+                                                           u0 - m:u0 + rw + m]))
+             for i in idx]
+    out = np.asarray(shifts, np.float64).copy()
+    start = out[idx] - out[0]
+    for _ in range(2):  # the prediction improves once the far-off frames are re-started
+        start, replaced = reseed_with_model(crops, start, lights[idx], margin=m,
+                                            size=(rw, rh), mask=keep, erode_px=_ERODE_PX)
+        if not replaced:
+            break
+    ref, _last = refine_with_model(crops, start, lights[idx], margin=m,
+                                   size=(rw, rh), iterations=iterations, mask=keep,
+                                   erode_px=_ERODE_PX)
+    out[idx] = ref
+    out -= out[0]
+    return out
+
+
+def decide_refined(alignment: dict, refined: np.ndarray, graph_used: np.ndarray,
+                   threshold_px: float) -> np.ndarray:
+    """Registration decided on the drifts refined under the calibrated lights: applied when
+    the graph's check (:func:`verify_shifts`) registered and any frame's refined drift
+    exceeds ``threshold_px`` (then every frame gets its refined shift), else nothing is
+    shifted. Updates ``alignment`` (the graph's measurement kept as ``graph_drift_px``) and
+    returns the (N, 2) shifts to use.
+
+    Why the graph's decision gates it: on stationary stacks with few lights (25) and
+    large spheres whose cast shadows sweep the working square, the refinement alone reads
+    0.3–0.5 px (tests/calibration/test_entry_simulated.py), which would register a stack
+    that did not move; the rim check does not."""
+    mag = np.hypot(refined[:, 0], refined[:, 1])
+    worst = float(mag.max())
+    graph_applied = bool(np.any(np.asarray(graph_used) != 0))
+    apply = graph_applied and worst > threshold_px
+    used = refined.copy() if apply else np.zeros_like(refined)
+    before = np.asarray(graph_used, np.float64)
+    change = float(np.abs(used - before).max()) if before.shape == used.shape else 0.0
+    alignment.update(
+        graph_drift_px=alignment.get("measured_drift_px"),
+        measured_drift_px=refined.round(4).tolist(), applied=bool(apply),
+        model="translation" if apply else None,
+        warps=[[[1.0, 0.0, -du], [0.0, 1.0, -dv]] for du, dv in used] if apply else None,
+        reason=(f"drift refined against leave-one-out PTM predictions under the calibrated "
+                f"lights (spheres masked out): largest {worst:.2f} px "
+                f"{'>' if worst > threshold_px else '≤'} threshold {threshold_px:g} px"
+                + ("" if graph_applied else "; not registered: the spheres' rims did not "
+                   "confirm any drift") + f"; highlights mapped again (largest change "
+                f"{change:.2f} px)"))
+    return used

@@ -207,3 +207,58 @@ def test_calibration_path_20px_drift_registered():
     err = np.abs(used[on] - sc.drift_px[on])
     print(f"calibration path, 20 px: {on.sum()} frames shifted, error max {err.max():.3f} px")
     assert on.sum() >= 36 and err.max() <= 1.0
+
+
+@pytest.fixture(scope="module")
+def _drift_scenes(tmp_path_factory):
+    """384 px stone scenes with the 1024 px default's proportions (two 56 px black spheres,
+    0.267 mm/px, 49 SynthRTI lights, JPEG, noise), stationary or drifting."""
+    from _scenes import scene
+
+    def make(drift_px):
+        return scene(tmp_path_factory, size_px=(384, 384), lights="49", spheres=2,
+                     sphere_diameter_px=56.0, mm_per_px=0.2667, drift_px=drift_px)
+    return make
+
+
+def _entry(folder):
+    """calibrate() with the true spheres given (sphere detection on a drifting stack is
+    spheres.py's and is not tested here); returns the result, true drifts and lights."""
+    from _scenes import truth
+
+    from calibration.entry import CalibrationOptions, calibrate
+    from calibration.spheres import Sphere
+
+    t = truth(folder)
+    given = tuple(Sphere(k + 1, tuple(s["center_px"]), s["radius_px"])
+                  for k, s in enumerate(t["spheres"]))
+    res = calibrate(folder, CalibrationOptions(spheres=given))
+    true = np.asarray(t["drift_px"], np.float64).reshape(-1, 2)
+    lights = np.array([led["direction"] for led in t["lights"]["leds"]])
+    return res, true, lights
+
+
+def test_entry_20px_drift_refined_under_calibrated_lights(_drift_scenes):
+    """The entry point refines the drift under its own calibrated lights (spheres masked
+    out of the window, far-off starts re-seeded by matching the prediction) and registers.
+    Measured (256 px window, 6 iterations): error max 0.159 px, mean 0.050 px per
+    component; lights mean 0.37°."""
+    res, true, _lights = _entry(_drift_scenes(20))
+    a = res.alignment
+    assert a["applied"] and a["model"] == "translation", a["reason"]
+    got = np.array([[-w[0][2], -w[1][2]] for w in a["warps"]])
+    err = np.abs(got - true)
+    print(f"entry, 20 px: error max {err.max():.3f} px, mean {err.mean():.3f} px")
+    assert err.max() <= 0.2 and err.mean() <= 0.06
+    assert any(st.name == "refine_drift" and st.done for st in res.steps)
+
+
+def test_entry_stationary_not_registered(_drift_scenes):
+    """True drift 0. The graph reads up to 1.47 px (its light-dependent bias); the spheres'
+    rims confirm none of it, so nothing is registered and the refinement is not needed.
+    (Run regardless, the refinement read at most 0.214 px per component here.)"""
+    res, true, _lights = _entry(_drift_scenes(0))
+    assert np.abs(true).max() <= 0.1
+    mag = np.hypot(*np.asarray(res.alignment["measured_drift_px"]).T)
+    print(f"entry, stationary: largest measured drift {mag.max():.3f} px, not registered")
+    assert not res.alignment["applied"], res.alignment["reason"]
