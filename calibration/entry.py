@@ -17,7 +17,7 @@ import numpy as np
 from calibration.corrections import flat_field_step, with_dark_frame
 from calibration.diagnostics import worst_frames
 from calibration.drift_use import decide_refined, drift_report, refine_with_lights, verify_shifts
-from calibration.highlights import Highlight, find_highlights
+from calibration.highlights import Highlight
 from calibration.lights import FusedLights, ModelChoice, choose_light_model, fuse_directions
 from calibration.near import (
     Positions,
@@ -27,12 +27,9 @@ from calibration.near import (
     near_lightfield,
     reflection_points_px,
 )
+from calibration.per_sphere import sphere_directions, sphere_highlights
 from calibration.reflection import (
-    direction_uncertainty_deg,
-    directions_orthographic,
-    directions_perspective,
     focal_px_from_mm,
-    sphere_normals,
 )
 from calibration.scan import StackScan, scan_frames
 from calibration.spheres import Sphere, crop_box, detect_spheres, refine_sphere, renumber
@@ -189,41 +186,6 @@ def calibrate(mlic, options: CalibrationOptions | None = None, *, out=None,
     return res
 
 
-def _highlights(scan, spheres, shifts, opt) -> list[list[Highlight]]:
-    """Highlights of every sphere, searched where it sits in each frame (``shifts`` (N, 2),
-    the drift); positions in each frame's own pixels."""
-    offs = shifts if np.any(shifts) else None
-    return [find_highlights(scan, s, max_tilt_deg=opt.max_tilt_deg, offsets_px=offs)
-            for s in spheres]
-
-
-def _sphere_directions(spheres, all_hl, shifts, n, f_px, size_px):
-    """(S, N, 3) directions, (S, N) uncertainties (deg), (S, N, 3) normals from the
-    highlights mapped to frame 1's grid by ``shifts`` (N, 2)."""
-    s_count = len(spheres)
-    dirs = np.full((s_count, n, 3), np.nan)
-    unc = np.full((s_count, n), np.inf)
-    normals = np.full((s_count, n, 3), np.nan)
-    for k, s in enumerate(spheres):
-        hl = all_hl[k]
-        ok = np.array([h.position_px is not None for h in hl])
-        if not ok.any():
-            continue
-        pos = np.array([h.position_px for h in hl if h.position_px is not None])
-        pos = pos - shifts[ok]
-        if f_px is not None:
-            dirs[k, ok] = directions_perspective(s.center_px, s.radius_px, pos,
-                                                 size_px=size_px, f_px=f_px)
-        else:
-            dirs[k, ok] = directions_orthographic(s.center_px, s.radius_px, pos)
-        normals[k, ok] = sphere_normals(s.center_px, s.radius_px, pos)
-        sig = np.array([h.sigma_px for h in hl if h.position_px is not None])
-        unc[k, ok] = direction_uncertainty_deg(
-            s.center_px, s.radius_px, pos, highlight_sigma_px=sig,
-            center_sigma_px=s.center_sigma_px, radius_sigma_px=s.radius_sigma_px)
-    return dirs, unc, normals
-
-
 def _calibrate(mlic, opt: CalibrationOptions, *, progress=None) -> CalibrationResult:
     from concurrent.futures import ThreadPoolExecutor
 
@@ -314,14 +276,14 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     # first pass at the graph's raw drifts when they exceed the dead band (good to ~1 px
     # where consistent: the lights from it only seed the refinement below)
     first = graph_raw if graph_raw is not None and alignment["applied"] else shifts
-    all_hl: list[list[Highlight]] = _highlights(scan, spheres, first, opt)
+    all_hl: list[list[Highlight]] = sphere_highlights(scan, spheres, first, opt)
     t_hl = tick()
 
     # --- per-sphere directions
     f_px = None
     if opt.focal_mm and opt.sensor_width_mm:
         f_px = focal_px_from_mm(opt.focal_mm, opt.sensor_width_mm, scan.size_px[0])
-    dirs, unc, normals = _sphere_directions(spheres, all_hl, first, n, f_px, scan.size_px)
+    dirs, unc, normals = sphere_directions(spheres, all_hl, first, n, f_px, scan.size_px)
     rejected = []
     if not opt.spheres and len(spheres) > 1:
         spheres, all_hl, (dirs, unc, normals), rejected = drop_rejected(
@@ -361,9 +323,9 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         if refined is not None:
             shifts = decide_refined(alignment, refined, shifts, opt.drift_threshold_px)
         if np.abs(shifts - first).max() > 0.5:  # the spheres sit elsewhere: search again
-            all_hl = _highlights(scan, spheres, shifts, opt)
+            all_hl = sphere_highlights(scan, spheres, shifts, opt)
         if refined is not None or np.any(shifts != first):
-            dirs, unc, normals = _sphere_directions(spheres, all_hl, shifts, n, f_px,
+            dirs, unc, normals = sphere_directions(spheres, all_hl, shifts, n, f_px,
                                                     scan.size_px)
             usable = np.isfinite(dirs[..., 0])
             fused = fuse_directions(dirs, unc, sphere_ids=[s.id for s in spheres],
