@@ -16,6 +16,7 @@ from rtiacq.fit.lights import (
     Stack,
     blended_apply,
     interp_grid_rows,
+    node_directions,
     node_operators,
     prepared_bands,
 )
@@ -59,12 +60,12 @@ def fit_polynomial(stack: Stack, lights: FitLights, *, label: str,
     design = basis_fn(lights.directions)
     cond = check_design(label, design, lights.directions)
     if lights.per_pixel:
-        nd = np.moveaxis(np.asarray(lights.lightfield.directions, np.float64), 0, 2)
-        corners = nd[[0, 0, -1, -1], [0, -1, 0, -1]]
+        corners = node_directions(lights)[[0, 0, -1, -1], [0, -1, 0, -1]]
         for d in corners:  # the light set must support the model everywhere
-            check_design(label, basis_fn(d / np.linalg.norm(d, axis=-1, keepdims=True)), d)
+            check_design(label, basis_fn(d), d)
         ops = node_operators(lights, lambda d: pseudo_inverse(basis_fn(d)))
-    pinv32 = pseudo_inverse(design).astype(np.float32)
+    pinv = pseudo_inverse(design)
+    pinv32 = pinv.astype(np.float32)
     wl = lrgb_weights(lights.directions).astype(np.float32)
     C = 1 if lrgb else 3
     sink = sink or ArraySink((H, W, terms, C))
@@ -73,11 +74,11 @@ def fit_polynomial(stack: Stack, lights: FitLights, *, label: str,
     counter = ClipCounter()
     sq, cnt, loo_sq = 0.0, 0, 0.0
     nband = 0
-    lev = np.clip(np.sum(design * pseudo_inverse(design).T, axis=1), 0.0, 1.0 - 1e-9)
+    lev = np.clip(np.sum(design * pinv.T, axis=1), 0.0, 1.0 - 1e-9)
     scale = None if lrgb else native_scale(stack, lights, fit_space)
     if scale is not None:
         _check_count(stack, n)
-        return _fit_native(stack, design, pseudo_inverse(design), lev, scale, sink, H, W,
+        return _fit_native(stack, design, pinv, lev, scale, sink, H, W,
                            terms, cond, counter)
     rows = band_rows(n, W, budget_mb=budget_mb)
     for v0, v1, X in prepared_bands(stack, lights, fit_space=fit_space, rows=rows,
