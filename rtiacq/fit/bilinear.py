@@ -61,8 +61,8 @@ def fit_bilinear(stack: Stack, lights: FitLights, *, grid: int = DEFAULT_GRID,
                        f"{lights.n} within {cone_half_angle_deg(L):.1f}°")
     width = float(sigma) if sigma is not None else rbf_sigma_from_density(L)
     T = resampling_operator(L, grid, sigma=width, regularisation=regularisation)
-    cond = conditioning_of(bilinear_weights(L, grid).T @ bilinear_weights(L, grid)
-                           + regularisation * np.eye(grid * grid))
+    A = bilinear_weights(L, grid)
+    cond = conditioning_of(A.T @ A + regularisation * np.eye(grid * grid))
     fn = None
     if lights.per_pixel:
         def fn(d):
