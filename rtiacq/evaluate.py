@@ -18,7 +18,7 @@ import numpy as np
 from rtiacq.core.colour import srgb_to_linear
 from rtiacq.core.errors import InputError
 from rtiacq.fit.base import Model
-from rtiacq.fit.render import render, to_srgb_display
+from rtiacq.relight import relight_image
 
 SPACES = ("srgb", "linear")
 _SIGMA = 1.5
@@ -136,7 +136,6 @@ def evaluate_model(model: Model, photos: Sequence[np.ndarray], directions: np.nd
                          "must agree")
     scores = []
     for name, d, photo in zip(names, dirs, photos, strict=True):
-        img = to_srgb_display(model, render(model, d, rbf=rbf))
-        p, s = compare(img, photo, space=space, mask=mask)
+        p, s = compare(relight_image(model, d, rbf=rbf), photo, space=space, mask=mask)
         scores.append(ImageScore(str(name), p, s))
     return Evaluation(space=space, mask=mask_name, images=scores)

@@ -8,12 +8,13 @@ from dataclasses import replace
 
 import numpy as np
 
-from rtiacq.core.colour import linear_to_srgb
+from rtiacq.core.colour import linear_to_srgb, srgb_to_linear
 from rtiacq.core.errors import InputError
 from rtiacq.evaluate import Evaluation, ImageScore, compare
 from rtiacq.fit.fitting import FitOptions, fit_model
 from rtiacq.fit.lights import FitLights, Stack
-from rtiacq.fit.render import render, to_srgb_display
+from rtiacq.fit.render import render
+from rtiacq.relight import relight_image
 
 
 class SubsetStack:
@@ -77,16 +78,12 @@ def leave_one_out(stack: Stack, lights: FitLights, model: str, *,
         m = fit_model(SubsetStack(stack, keep), subset_lights(lights, keep), model, options)
         if lights.per_pixel or lights.has_intensity:
             # the photo carries the intensity factor; the model does not
-            img = render(m, lights.directions[j], rbf=rbf)
-            k = _centre_intensity(lights, j)
-            img = np.clip(img, 0, 1)
+            img = np.clip(render(m, lights.directions[j], rbf=rbf), 0, 1)
             if m.fit_space == "srgb":
-                from rtiacq.core.colour import srgb_to_linear
-                img = linear_to_srgb(np.clip(srgb_to_linear(img) * k, 0, 1))
-            else:
-                img = linear_to_srgb(np.clip(img * k, 0, 1))
+                img = srgb_to_linear(img)
+            img = linear_to_srgb(np.clip(img * _centre_intensity(lights, j), 0, 1))
         else:
-            img = to_srgb_display(m, render(m, lights.directions[j], rbf=rbf))
+            img = relight_image(m, lights.directions[j], rbf=rbf)
         p, s = compare(img, _frame_srgb(stack, j), space=space, mask=mask)
         scores.append(ImageScore(names[j], p, s))
     return Evaluation(space=space, mask=None if mask is None else "given", images=scores)
