@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from rtiacq.core.errors import ExportError
+from rtiacq.export._quant import row_bands
 from rtiacq.fit.base import Model
 
 
@@ -36,7 +37,8 @@ def require_finite(model: Model, fmt: str) -> None:
         a = getattr(model, name)
         if a is None:
             continue
-        step = max(1, int(2**24 // max(1, a[0].size)))  # row bands: no full-size temporaries
-        if not all(np.isfinite(a[i:i + step]).all() for i in range(0, len(a), step)):
+        # 128 MiB of float64 per band is 2**24 values: no full-size temporaries
+        bands = row_bands(len(a), a[0].size, budget_mb=128.0)
+        if not all(np.isfinite(a[r]).all() for r in bands):
             raise ExportError(f"the model's {name} contain NaN or inf values; {fmt} export "
                               "needs finite coefficients (refit the model)")

@@ -10,6 +10,8 @@ and its reader use the same arithmetic:
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
+
 import numpy as np
 
 
@@ -18,6 +20,19 @@ def row_bands(height: int, values_per_row: int, *, budget_mb: float = 64.0):
     step = max(1, int(budget_mb * 2**20 / (8.0 * max(1, values_per_row))))
     for v0 in range(0, height, step):
         yield slice(v0, min(height, v0 + step))
+
+
+def banded_min_max(values: Callable[[slice], np.ndarray], bands: Iterable[slice],
+                   n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Exact per-column (lo, hi) of ``values(r).reshape(-1, n)`` over the row slices ``bands``.
+
+    ``values`` maps a row slice to float values (..., n); returns float64 (n,), ``hi > lo``.
+    """
+    lo, hi = np.full(n, np.inf), np.full(n, -np.inf)
+    for r in bands:
+        v = values(r).reshape(-1, n)
+        lo, hi = np.minimum(lo, v.min(axis=0)), np.maximum(hi, v.max(axis=0))
+    return lo, np.maximum(hi, lo + 1e-6)
 
 
 def value_range(values: np.ndarray, *, quantile: float = 1.0, axis: int = -1) -> tuple[np.ndarray, np.ndarray]:

@@ -18,7 +18,13 @@ from rtiacq.core.atomic import atomic_path
 from rtiacq.core.errors import ExportError, FormatError, RtiacqWarning
 from rtiacq.export import _checks
 from rtiacq.export._planes import decode_plane, encode_plane
-from rtiacq.export._quant import dequantise_ptm, ptm_scale_bias, quantise_ptm, row_bands
+from rtiacq.export._quant import (
+    banded_min_max,
+    dequantise_ptm,
+    ptm_scale_bias,
+    quantise_ptm,
+    row_bands,
+)
 from rtiacq.fit.base import Model
 from rtiacq.fit.basis import PTM_TO_RELIGHT_INDEX, RELIGHT_TO_PTM_INDEX
 
@@ -218,11 +224,7 @@ def model_to_ptm(model: Model, *, lrgb_jpeg: bool = False) -> PtmFile:
         return np.asarray(model.coeffs[r], np.float64)[:, :, order, :].transpose(0, 1, 3, 2) * 255.0
 
     bands = list(row_bands(H, W * 6 * model.coeffs.shape[3]))
-    lo, hi = np.full(6, np.inf), np.full(6, -np.inf)
-    for r in bands:
-        a = file_order(r).reshape(-1, 6)
-        lo, hi = np.minimum(lo, a.min(axis=0)), np.maximum(hi, a.max(axis=0))
-    scale, bias = ptm_scale_bias(lo, np.maximum(hi, lo + 1e-6))
+    scale, bias = ptm_scale_bias(*banded_min_max(file_order, bands, 6))
     b = np.empty((H, W, model.coeffs.shape[3], 6), dtype=np.uint8)
     for r in bands:
         b[r] = quantise_ptm(file_order(r), scale, bias)

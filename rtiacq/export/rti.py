@@ -18,7 +18,7 @@ import numpy as np
 from rtiacq.core.atomic import atomic_path
 from rtiacq.core.errors import FormatError
 from rtiacq.export import _checks
-from rtiacq.export._quant import dequantise_rti, quantise_rti, row_bands
+from rtiacq.export._quant import banded_min_max, dequantise_rti, quantise_rti, row_bands
 from rtiacq.fit.base import Model
 from rtiacq.fit.basis import HSH_CLAMP_RTIVIEWER
 
@@ -119,11 +119,7 @@ def encode_rti(model: Model) -> bytes:
     def terms_last(r: slice) -> np.ndarray:  # (h, W, 3, T)
         return np.asarray(model.coeffs[r], np.float64).transpose(0, 1, 3, 2)
 
-    lo, hi = np.full(T, np.inf), np.full(T, -np.inf)
-    for r in bands:
-        v = terms_last(r).reshape(-1, T)
-        lo, hi = np.minimum(lo, v.min(axis=0)), np.maximum(hi, v.max(axis=0))
-    hi = np.maximum(hi, lo + 1e-6)
+    lo, hi = banded_min_max(terms_last, bands, T)
     # the header stores float32: quantise with the values the reader will see
     lo32 = lo.astype("<f4")
     sc32 = (hi - lo).astype("<f4")

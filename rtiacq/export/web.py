@@ -25,7 +25,13 @@ from rtiacq.core.atomic import atomic_dir
 from rtiacq.core.errors import ExportError, FormatError
 from rtiacq.export import _checks
 from rtiacq.export._planes import PLANE_FORMATS, read_plane, write_plane
-from rtiacq.export._quant import dequantise_web, quantise_web, row_bands, value_range
+from rtiacq.export._quant import (
+    banded_min_max,
+    dequantise_web,
+    quantise_web,
+    row_bands,
+    value_range,
+)
 from rtiacq.export._webbasis import decode_basis, encode_basis, mycc_to_mrgb
 from rtiacq.export.deepzoom import read_dzi, write_dzi
 from rtiacq.fit.base import Model
@@ -48,11 +54,6 @@ MATERIAL_KEYS = {"rgb": ["scale", "bias"], "lrgb": ["scale", "bias"],
 
 
 # ------------------------------------------------------------------------------------ writing
-
-
-def _row_bands(H: int, W: int, P: int):
-    """Row slices whose float64 (h, W, P) planes stay within 64 MiB."""
-    return row_bands(H, W * P)
 
 
 def _planes_and_doc(model: Model) -> tuple[Callable[[slice], np.ndarray], int, dict[str, Any]]:
@@ -106,11 +107,7 @@ def _plane_range(planes: Callable[[slice], np.ndarray], H: int, W: int, P: int,
     """Per-plane (lo, hi): exact min/max over all rows, or the quantiles of a row sample of at
     most ~2 million pixels (Relight also takes its quantiles from a pixel sample)."""
     if quantile >= 1.0:
-        lo, hi = np.full(P, np.inf), np.full(P, -np.inf)
-        for r in _row_bands(H, W, P):
-            v = planes(r).reshape(-1, P)
-            lo, hi = np.minimum(lo, v.min(axis=0)), np.maximum(hi, v.max(axis=0))
-        return lo, np.maximum(hi, lo + 1e-6)
+        return banded_min_max(planes, row_bands(H, W * P), P)
     stride = max(1, math.ceil(H * W / 2e6))
     rows = [planes(slice(y, y + 1)) for y in range(0, H, stride)]
     return value_range(np.concatenate(rows, axis=0), quantile=quantile)
@@ -170,7 +167,7 @@ def encode_web(model: Model, *, range_quantile: float = 0.995,
     bias = np.array([float(f"{b:.9g}") for b in (-lo / (hi - lo))])
     lo_r = -bias * scale
     b = np.zeros((H, W, P + (-P) % 3), dtype=np.uint8)
-    for r in _row_bands(H, W, P):
+    for r in row_bands(H, W * P):
         b[r, :, :P] = quantise_web(planes(r), lo_r, lo_r + scale)[0]
     doc = _ordered_doc(model, fields, fmt=fmt, quality=quality, scale=scale, bias=bias)
     return doc, b
