@@ -32,8 +32,8 @@ def _default_data() -> Path:
 
 
 def _normals_truth(path: Path) -> np.ndarray:
-    import cv2
-    v = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)[..., ::-1].astype(np.float64)
+    from rtiacq.core.imageio import read_image
+    v = read_image(path).pixels.astype(np.float64)
     n = v / 65535.0 * 2.0 - 1.0
     return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
@@ -48,6 +48,7 @@ def run_item(root: Path, *, sweep: list[float], tmp: Path) -> tuple[list[dict], 
     """Rows (model, psnr, ssim, seconds) and normals rows for one item."""
     from dataclasses import replace
 
+    from rtiacq.core.geometry import angle_between_deg
     from rtiacq.export import read_model
     from rtiacq.export.web import write_web
     from rtiacq.fit.fitting import fit_model
@@ -89,7 +90,7 @@ def run_item(root: Path, *, sweep: list[float], tmp: Path) -> tuple[list[dict], 
         for robust in ("none", "trim", "mu-sigma"):
             t0 = time.perf_counter()
             m = fit_normals(dome, dl, robust=robust)
-            ang = np.degrees(np.arccos(np.clip(np.sum(m.normals * truth, -1), -1, 1)))
+            ang = angle_between_deg(m.normals, truth)
             nrows.append({"method": robust, "mean_deg": float(ang.mean()),
                           "median_deg": float(np.median(ang)),
                           "seconds": time.perf_counter() - t0})
