@@ -13,7 +13,7 @@ import importlib.util
 import os
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -82,7 +82,7 @@ def fit_folder(folder: str | os.PathLike, model: str, out: str | os.PathLike, *,
     parse_model(model)
     opts = options or FitOptions()
     budget = min(opts.budget_mb, max(16.0, max_memory_mb / 8))
-    opts = FitOptions(**{**opts.__dict__, "budget_mb": budget})
+    opts = replace(opts, budget_mb=budget)
     mlic, lights = open_stack(folder, lp=lp, space=space, max_memory_mb=max_memory_mb)
     try:
         return fit_model(mlic, lights, model, opts, out=out, input_info=input_record(mlic))
