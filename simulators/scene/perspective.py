@@ -16,13 +16,13 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from rtiacq.core.geometry import uv_to_xy
 from simulators.scene import heightfield
 from simulators.scene.lights import Leds
 from simulators.scene.spheres import (
     SphereGeom,
     _schlick,
     crop_bounds,
-    pixel_to_mm,
     splat,
     subsample_offsets,
 )
@@ -45,7 +45,7 @@ class Pinhole:
 
     def rays(self, u, v) -> np.ndarray:
         """Unit ray directions (..., 3) through pixel positions (u, v), toward the scene."""
-        x, y = pixel_to_mm(u, v, self.size_px, self.mm_per_px)
+        x, y = uv_to_xy(u, v, self.size_px, mm_per_px=self.mm_per_px)
         d = np.stack([x, y, np.full_like(x, -self.distance_mm)], axis=-1)
         return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
@@ -111,7 +111,7 @@ def surface(cam: Pinhole, relief: heightfield.Relief, height_grid_mm: np.ndarray
     bu, bv = cu + t * (uu - cu), cv + t * (vv - cv)
     hmm, gx, gy = heightfield.height_and_gradient(relief, bu, bv, size_px=cam.size_px,
                                                   mm_per_px=cam.mm_per_px)
-    x, y = pixel_to_mm(bu, bv, cam.size_px, cam.mm_per_px)
+    x, y = uv_to_xy(bu, bv, cam.size_px, mm_per_px=cam.mm_per_px)
     pts = np.stack([x, y, hmm], axis=-1)
     n = heightfield.normals_from_gradient(gx, gy)
     view = cam.origin - pts
@@ -158,7 +158,7 @@ def _hit_sphere(origin: np.ndarray, dirs: np.ndarray, c: np.ndarray, r: float):
 
 def sphere_centre_mm(cam: Pinhole, centre_px: tuple[float, float], r_mm: float) -> np.ndarray:
     """3D centre of a sphere on the base plane whose centre projects to ``centre_px``."""
-    x, y = pixel_to_mm(centre_px[0], centre_px[1], cam.size_px, cam.mm_per_px)
+    x, y = uv_to_xy(centre_px[0], centre_px[1], cam.size_px, mm_per_px=cam.mm_per_px)
     k = (cam.distance_mm - r_mm) / cam.distance_mm
     return np.array([float(x) * k, float(y) * k, r_mm])
 

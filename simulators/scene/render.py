@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from rtiacq.core.geometry import uv_to_xy
 from simulators.scene import _fastops, camera, heightfield, layout, perspective, shadows, spheres
 from simulators.scene.config import SceneConfig, validate
 from simulators.scene.lights import Leds, light_at, make_leds
@@ -86,7 +87,7 @@ def build_scene(config: SceneConfig) -> Scene:
     cam = view = base_uv = None
     if cfg.focal_mm is None:
         n_plane = heightfield.normals_from_gradient(gx, gy).astype(np.float32)
-        xs, ys = spheres.pixel_to_mm(uu, vv, size, cfg.mm_per_px)
+        xs, ys = uv_to_xy(uu, vv, size, mm_per_px=cfg.mm_per_px)
         pts = np.stack([xs, ys, hmm], axis=-1).astype(np.float32)
         del xs, ys
     else:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import erf
 
+from rtiacq.core.geometry import uv_to_xy
 from simulators.scene.lights import Leds, light_at
 from simulators.scene.materials import LIBRARY, Material
 
@@ -47,13 +48,6 @@ class SphereGeom:
     @property
     def material(self) -> Material:
         return LIBRARY[f"{self.kind}_sphere"]
-
-
-def pixel_to_mm(u, v, size_px: tuple[int, int], mm_per_px: float):
-    """Pixel (u, v) → scene (x, y) mm on the base plane (origin at the image centre, y up)."""
-    w, h = size_px
-    return ((np.asarray(u, np.float64) - (w - 1) / 2) * mm_per_px,
-            -(np.asarray(v, np.float64) - (h - 1) / 2) * mm_per_px)
 
 
 def crop_bounds(cu: float, cv: float, reach_px: float, size_px: tuple[int, int],
@@ -93,7 +87,7 @@ def make_sphere(center_px: tuple[float, float], radius_px: float, kind: str, *,
     nsum = n.reshape(hh, ss, ww, ss, 3).sum(axis=(1, 3))
     norm = np.linalg.norm(nsum, axis=-1, keepdims=True)
     nmean = np.where(norm > 0, nsum / np.maximum(norm, 1e-300), np.array([0.0, 0.0, 1.0]))
-    xc, yc = pixel_to_mm(cu, cv, size_px, mm_per_px)
+    xc, yc = uv_to_xy(cu, cv, size_px, mm_per_px=mm_per_px)
     r_mm = radius_px * mm_per_px
     c_mm = np.array([float(xc), float(yc), r_mm])
     pts = c_mm + r_mm * nmean

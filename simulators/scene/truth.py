@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from rtiacq.core.errors import InputError
+from rtiacq.core.geometry import uv_to_xy
 from simulators.scene import camera, perspective, spheres
 from simulators.scene.lights import light_at
 from simulators.scene.render import Scene
@@ -55,7 +56,7 @@ def lightfield_truth(scene: Scene, names: list[str]):
     cfg = scene.config
     gu, gv = LightField.grid_nodes(scene.size_px, cfg.grid)
     uu, vv = np.meshgrid(gu, gv)
-    x, y = spheres.pixel_to_mm(uu, vv, scene.size_px, cfg.mm_per_px)
+    x, y = uv_to_xy(uu, vv, scene.size_px, mm_per_px=cfg.mm_per_px)
     pts = np.stack([x, y, np.zeros_like(x)], axis=-1)
     vig = (camera.vignetting_at(uu, vv, size_px=scene.size_px,
                                 focal_px=scene.vignetting_focal_px)
