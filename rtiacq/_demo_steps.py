@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from rtiacq.core.geometry import angle_between_deg
+
 _SEED = 1
 
 
@@ -25,12 +27,6 @@ def _fresh(path: Path) -> Path:
     if path.exists():
         shutil.rmtree(path)
     return path
-
-
-def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
-    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
-    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)))
 
 
 def simulate_step(ctx: Any) -> tuple[str, str]:
@@ -54,7 +50,7 @@ def calibrate_step(ctx: Any) -> tuple[str, str]:
     true_dirs = np.array([led["direction"] for led in ctx.truth["lights"]["leds"]], float)
     est = np.asarray(res.lights.directions, float)
     ok = np.all(np.isfinite(est), axis=1)
-    err = _angle_deg(est[ok], true_dirs[ok])
+    err = angle_between_deg(est[ok], true_dirs[ok])
     return (f"{len(res.spheres)} spheres found, {int(ok.sum())} lights, "
             f"model {res.model.chosen}",
             f"light error mean {err.mean():.2f} deg, max {err.max():.2f} deg")
@@ -70,7 +66,7 @@ def _normal_error(ctx: Any, model) -> str:
     h, w = true_n.shape[:2]
     # The relief fills the centre; judge it there (spheres and patches sit at the edges).
     sl = (slice(h // 4, 3 * h // 4), slice(w // 4, 3 * w // 4))
-    err = _angle_deg(est[sl].reshape(-1, 3), true_n[sl].reshape(-1, 3).astype(np.float64))
+    err = angle_between_deg(est[sl].reshape(-1, 3), true_n[sl].reshape(-1, 3).astype(np.float64))
     return f"normal error mean {np.nanmean(err):.2f} deg (object centre)"
 
 
