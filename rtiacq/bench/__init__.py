@@ -5,6 +5,9 @@ with error, and each time also as a ratio to a baseline (usually decode-only tim
 measured in the same run, since the machine may be shared and noisy.
 """
 
+import os
+from pathlib import Path
+
 STAGES = {
     # stage name → module under rtiacq.bench
     "decode": "decode",
@@ -17,3 +20,10 @@ STAGES = {
     "devices": "devices",
     "align": "align",
 }
+
+
+def shared_data_dir() -> Path:
+    """The shared datasets folder: ``$RTIACQ_SHARED_DATA``, else ``../shared/data`` beside the
+    repository."""
+    here = Path(__file__).resolve().parents[2]
+    return Path(os.environ.get("RTIACQ_SHARED_DATA", here.parent / "shared" / "data"))

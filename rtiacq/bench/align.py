@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
+from rtiacq.bench import shared_data_dir
 from rtiacq.bench._timing import peak_rss_mb, print_table
 
-_DEFAULT = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "simplertidome" \
-    / "coin_two_spheres"
+_DEFAULT = shared_data_dir() / "simplertidome" / "coin_two_spheres"
 
 
 def main(argv: list[str]) -> int:

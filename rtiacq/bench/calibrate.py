@@ -10,18 +10,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import tempfile
 import time
 from pathlib import Path
 
+from rtiacq.bench import shared_data_dir
 from rtiacq.bench._timing import peak_rss_mb, print_table
 
 
 def _default_folder() -> Path | None:
-    here = Path(__file__).resolve().parents[2]
-    shared = Path(os.environ.get("RTIACQ_SHARED_DATA", here.parent / "shared" / "data"))
-    cand = shared / "simplertidome" / "coin_two_spheres"
+    cand = shared_data_dir() / "simplertidome" / "coin_two_spheres"
     return cand if cand.is_dir() else None
 
 

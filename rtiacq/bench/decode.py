@@ -13,6 +13,7 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
+from rtiacq.bench import shared_data_dir
 from rtiacq.bench._timing import peak_rss_mb, print_table, timed
 from rtiacq.core.imageio import image_size, read_image
 
@@ -31,9 +32,7 @@ def decode_seconds(paths: Sequence[str | os.PathLike], *, repeat: int = 1) -> fl
 
 
 def _default_folder() -> Path | None:
-    here = Path(__file__).resolve().parents[2]
-    shared = Path(os.environ.get("RTIACQ_SHARED_DATA", here.parent / "shared" / "data"))
-    cand = shared / "realrti" / "item1"
+    cand = shared_data_dir() / "realrti" / "item1"
     return cand if cand.is_dir() else None
 
 

@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from rtiacq.bench import shared_data_dir
 from rtiacq.bench._timing import peak_rss_mb, print_table
 
 ITEMS = ("Single/Object1/material1", "Multi/Object1/material1", "Multi/Object2/material3",
@@ -29,11 +29,6 @@ MODELS = ("ptm", "lptm", "hsh3", "rbf", "bilinear")
 FORMATS_OF = {"ptm": ("web", "web-png", "ptm"), "lptm": ("web", "ptm"),
               "hsh3": ("web", "web-png", "rti"), "rbf": ("web", "web-png"),
               "bilinear": ("web", "web-png")}
-
-
-def _shared() -> Path:
-    here = Path(__file__).resolve().parents[2]
-    return Path(os.environ.get("RTIACQ_SHARED_DATA", here.parent / "shared" / "data"))
 
 
 def _test_set(folder: Path) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -108,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="one item, ptm and rbf only")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
-    data = Path(args.data) if args.data else _shared()
+    data = Path(args.data) if args.data else shared_data_dir()
     if not (data / "synthrti").is_dir():
         print(f"rtiacq.bench export: SynthRTI not found under {data}")
         return 2
