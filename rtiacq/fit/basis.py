@@ -105,16 +105,6 @@ def hsh_basis(dirs: np.ndarray, terms: int = 9, *,
     return np.stack(out, axis=-1)
 
 
-def polynomial_basis(name: str, dirs: np.ndarray, terms: int, *,
-                     theta_clamp_rad: float = HSH_CLAMP_RELIGHT) -> np.ndarray:
-    """Basis of a polynomial model (``ptm``, ``lptm`` or ``hsh``), (..., terms) float64."""
-    if name in ("ptm", "lptm"):
-        return ptm_basis(dirs, terms)
-    if name == "hsh":
-        return hsh_basis(dirs, terms, theta_clamp_rad=theta_clamp_rad)
-    raise ValueError(f"{name} is not a polynomial model")
-
-
 # --------------------------------------------------------------------------------------------
 # RBF light weights
 
