@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rtiacq.core.geometry import angle_between_deg
+
 
 @dataclass(frozen=True)
 class FusedLights:
@@ -24,11 +26,6 @@ class FusedLights:
     uncertainty_deg: np.ndarray
     spheres_used: list[list[int]]
     residual_deg: np.ndarray
-
-
-def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    c = np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)
-    return np.degrees(np.arccos(c))
 
 
 def fuse_directions(directions: np.ndarray, uncertainty_deg: np.ndarray, *,
@@ -59,7 +56,7 @@ def fuse_directions(directions: np.ndarray, uncertainty_deg: np.ndarray, *,
     wsum = w.sum(axis=0)
     unc = np.where(wsum > 0, 1.0 / np.sqrt(np.where(wsum > 0, wsum, 1)), np.inf)
     used = [[ids[s] for s in range(s_count) if ok[s, i]] for i in range(n)]
-    resid = np.where(np.all(np.isfinite(d), axis=2), _angle_deg(d, fused[None]), np.nan)
+    resid = np.where(np.all(np.isfinite(d), axis=2), angle_between_deg(d, fused[None]), np.nan)
     return FusedLights(fused, unc, used, resid)
 
 
@@ -76,9 +73,8 @@ class ModelChoice:
 
 
 def choose_light_model(directions: np.ndarray, uncertainty_deg: np.ndarray, *,
-                       requested: str = "auto", n_spheres_affine: int = 3,
-                       ratio_threshold: float = 4.0, min_disagreement_deg: float = 0.3
-                       ) -> ModelChoice:
+                       requested: str = "auto", ratio_threshold: float = 4.0,
+                       min_disagreement_deg: float = 0.3) -> ModelChoice:
     """Directional when the spheres agree within their uncertainties, else near.
 
     For every frame seen by two or more spheres the largest pairwise angle is compared with
@@ -98,7 +94,7 @@ def choose_light_model(directions: np.ndarray, uncertainty_deg: np.ndarray, *,
         for a in range(len(idx)):
             for b in range(a + 1, len(idx)):
                 sa, sb = idx[a], idx[b]
-                ang = float(_angle_deg(d[sa, i], d[sb, i]))
+                ang = float(angle_between_deg(d[sa, i], d[sb, i]))
                 exp = float(np.hypot(sig[sa, i], sig[sb, i]))
                 worst = max(worst, ang)
                 worst_r = max(worst_r, ang / max(exp, 1e-3))

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rtiacq.core.geometry import uv_to_xy
+from rtiacq.core.geometry import angle_between_deg, uv_to_xy
 from rtiacq.core.lightfield import LightField
 
 
@@ -65,9 +65,7 @@ def intersect_rays(origins: np.ndarray, directions: np.ndarray) -> Positions:
         if x[2] < 0:
             x = -x
         pos[i] = x
-        to = x[None] - oi
-        to /= np.linalg.norm(to, axis=1, keepdims=True)
-        ang = np.degrees(np.arccos(np.clip(np.sum(to * li, axis=1), -1, 1)))
+        ang = angle_between_deg(x[None] - oi, li)
         res[i] = float(np.sqrt(np.mean(ang ** 2)))
     return Positions(pos, res, cond, far)
 

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rtiacq.core.geometry import angle_between_deg
+
 
 @dataclass(frozen=True)
 class Rejection:
@@ -21,11 +23,6 @@ class Rejection:
     center_px: tuple[float, float]
     radius_px: float
     reason: str
-
-
-def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    c = np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)
-    return np.degrees(np.arccos(c))
 
 
 def pairwise_median_angle_deg(directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -50,7 +47,7 @@ def pairwise_median_angle_deg(directions: np.ndarray) -> tuple[np.ndarray, np.nd
             both = ok[a] & ok[b]
             cnt[a, b] = int(both.sum())
             if a != b and cnt[a, b] >= 3:
-                med[a, b] = float(np.median(_angle_deg(d[a, both], d[b, both])))
+                med[a, b] = float(np.median(angle_between_deg(d[a, both], d[b, both])))
     return med, cnt
 
 
