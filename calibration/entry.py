@@ -28,9 +28,7 @@ from calibration.near import (
     reflection_points_px,
 )
 from calibration.per_sphere import sphere_directions, sphere_highlights
-from calibration.reflection import (
-    focal_px_from_mm,
-)
+from calibration.reflection import focal_px_from_mm
 from calibration.scan import StackScan, scan_frames
 from calibration.spheres import Sphere, crop_box, detect_spheres, refine_sphere, renumber
 from calibration.vet import drop_rejected, rejection_summary
@@ -109,12 +107,9 @@ def _frame_source(mlic):
         return names, paths, mlic.native, getattr(mlic, "encoding", "srgb")
     paths = [Path(p) for p in (mlic.frame_paths if hasattr(mlic, "frame_paths") else mlic)]
     enc = getattr(mlic, "encoding", None)
-    first = {}
 
     def reader(i: int) -> np.ndarray:
-        d = read_image(paths[i], space=enc if enc in ("srgb", "linear") else "auto")
-        first.setdefault("encoding", d.encoding)
-        return d.pixels
+        return read_image(paths[i], space=enc if enc in ("srgb", "linear") else "auto").pixels
 
     if enc is None:
         enc = read_image(paths[0]).encoding
