@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from rtiacq.core.atomic import atomic_path
+from rtiacq.core.atomic import write_bytes_atomic
 from rtiacq.core.errors import FormatError
 
 PLANE_FORMATS = ("jpg", "png")
@@ -42,9 +42,7 @@ def encode_plane(rgb: np.ndarray, fmt: str, *, quality: int = 95, ycbcr: bool = 
 def write_plane(path: Path, rgb: np.ndarray, fmt: str, *, quality: int = 95,
                 ycbcr: bool = True) -> None:
     """Write one plane image atomically (see :func:`encode_plane`)."""
-    data = encode_plane(rgb, fmt, quality=quality, ycbcr=ycbcr)
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data)
+    write_bytes_atomic(path, encode_plane(rgb, fmt, quality=quality, ycbcr=ycbcr))
 
 
 def decode_plane(data: bytes, *, source: Path | str, grey: bool = False) -> np.ndarray:

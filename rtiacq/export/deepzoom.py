@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from rtiacq.core.atomic import atomic_path
+from rtiacq.core.atomic import write_text_atomic
 from rtiacq.core.errors import FormatError
-from rtiacq.export._planes import decode_plane, encode_plane
+from rtiacq.export._planes import decode_plane, write_plane
 
 TILE_PX = 256
 
@@ -75,12 +75,9 @@ def write_dzi(base: str | Path, rgb: np.ndarray, *, fmt: str = "jpg", quality: i
         for c in range(math.ceil(w / tile_px)):
             for r in range(math.ceil(h / tile_px)):
                 tile = img[r * tile_px:(r + 1) * tile_px, c * tile_px:(c + 1) * tile_px]
-                data = encode_plane(tile, fmt, quality=quality, ycbcr=ycbcr)
-                with atomic_path(d / f"{c}_{r}.{fmt}") as tmp:
-                    tmp.write_bytes(data)
+                write_plane(d / f"{c}_{r}.{fmt}", tile, fmt, quality=quality, ycbcr=ycbcr)
     dzi = base.parent / f"{base.name}.dzi"
-    with atomic_path(dzi) as tmp:
-        tmp.write_text(dzi_text(W, H, fmt=fmt, tile_px=tile_px), encoding="utf-8")
+    write_text_atomic(dzi, dzi_text(W, H, fmt=fmt, tile_px=tile_px))
     return dzi
 
 

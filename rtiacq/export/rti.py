@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rtiacq.core.atomic import atomic_path
+from rtiacq.core.atomic import write_bytes_atomic
 from rtiacq.core.errors import FormatError
 from rtiacq.export import _checks
 from rtiacq.export._quant import banded_min_max, dequantise_rti, quantise_rti, row_bands
@@ -135,6 +135,5 @@ def write_rti(path: str | Path, model: Model) -> Path:
     """Write an hsh model as a ``.rti`` atomically; returns the path. 16-term HSH is refused."""
     data = encode_rti(model)
     out = Path(path)
-    with atomic_path(out) as tmp:
-        tmp.write_bytes(data)
+    write_bytes_atomic(out, data)
     return out
