@@ -204,6 +204,7 @@ def build(folder: str | os.PathLike, out: str | os.PathLike, *, models: Sequence
     res = BuildResult(steps=plan(folder, lp=lp, models=models, exports=exports))
     for s in res.steps:
         say(f"{'run ' if s.run else 'skip'} {s.name}: {s.reason}")
+    planned = {s.name: s.run for s in res.steps}
     outp = Path(out)
     outp.mkdir(parents=True, exist_ok=True)
     source, use_lp = Path(folder), lp
@@ -223,8 +224,7 @@ def build(folder: str | os.PathLike, out: str | os.PathLike, *, models: Sequence
         res.seconds[f"fit {m}"] = time.perf_counter() - t0
         say(f"fit {m}: residual rms {model.residual_rms:.4f} -> {mdir}")
         for e in exports:
-            ok, _why = exportable(m, e)
-            if not ok:
+            if not planned[f"export {m} {e}"]:
                 continue
             t0 = time.perf_counter()
             files = export_model(model, e, outp / "export" / m)
