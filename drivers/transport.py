@@ -132,13 +132,10 @@ class Transport:
             try:
                 n = self.port.in_waiting
                 if n:
-                    self._record_in(self.port.read(n))
+                    self._record("in", self.port.read(n))
                 self.port.reset_input_buffer()
             except (serial.SerialException, OSError) as exc:
                 raise self._lost(exc) from None
-
-    def _record_in(self, data: bytes) -> None:
-        self._record("in", data)
 
     def _record(self, direction: str, data: bytes) -> None:
         """Append to the transcript, merging consecutive chunks of one direction."""
@@ -157,7 +154,7 @@ class Transport:
                 data = self.port.read(size)
             except (serial.SerialException, OSError) as exc:
                 raise self._lost(exc) from None
-            self._record_in(data)
+            self._record("in", data)
             return data
 
     def read_exact(self, size: int, timeout_s: float, *, what: str = "reply") -> bytes:
@@ -184,7 +181,7 @@ class Transport:
                 data = self.port.read_until(terminator, max_bytes)
             except (serial.SerialException, OSError) as exc:
                 raise self._lost(exc) from None
-            self._record_in(data)
+            self._record("in", data)
         if not data.endswith(terminator):
             raise DeviceTimeout(f"no complete {what} within {timeout_s:g} s "
                                 f"(got {data!r})", device=self.device, port=self.url)

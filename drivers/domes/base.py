@@ -71,10 +71,8 @@ class DomeDriver:
         self.timeout_s = self.TIMEOUT_S if timeout_s is None else float(timeout_s)
         self.reconnect_s = float(reconnect_s)
         self.retries = int(retries)
-        lines = {**self._line_states(), **{k: v for k, v in (("dtr", dtr), ("rts", rts))
-                                           if v is not None}}
         self.transport = Transport(url, baudrate=self.BAUDRATE, device=self.MODEL,
-                                   record=record, **lines)
+                                   record=record, dtr=dtr, rts=rts)
         self.identity: DomeIdentity | None = None
         self.lit: int | None = None
 
@@ -230,9 +228,6 @@ class DomeDriver:
         return cls(message, device=self.MODEL, port=self.url, **kw)
 
     # ---------------------------------------------------------- device hooks
-    def _line_states(self) -> dict:
-        return {}
-
     def _handshake(self) -> DomeIdentity:  # pragma: no cover - abstract
         raise NotImplementedError
 

@@ -111,7 +111,6 @@ class ElexolDriver(DomeDriver):
         if back != tuple(triple):
             raise self._error(ProtocolError, f"ports read back {back}, wrote {tuple(triple)}")
         self._triple = tuple(triple)
-        self._written_at = self.clock.now()
 
     def _led_on(self, index: int, level: int, on_time_s: float | None) -> None:
         self._write_triple(self.map[index])
