@@ -1,6 +1,6 @@
 """Discrete-event engine that runs one simulated dome firmware against a host.
 
-The firmware is a generator (see :mod:`simulators.devices.firmware`) that yields
+The firmware is a generator (one per controller module, e.g. :mod:`simulators.devices.nab`) that yields
 :class:`Delay` and :class:`Read` requests, like an Arduino sketch calling ``delay()`` and
 ``Serial.read()``. The engine moves bytes over a modelled wire (10 bit times per byte at the
 device's baud), applies the fault knobs of DEVICES.md §2a and runs the firmware lazily up to
@@ -12,7 +12,7 @@ from __future__ import annotations
 import random
 from collections import deque
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from simulators.devices.knobs import Knobs
 from simulators.devices.lightbus import BUS, LightBus
@@ -136,7 +136,6 @@ class Engine:
 
     def set_knobs(self, **changes) -> None:
         """Change knobs while running (a fault that starts mid-run, for tests)."""
-        from dataclasses import replace
         self.knobs = replace(self.knobs, **changes)
 
     def unplug_after(self, n_commands: int, *, back_after_ms: float = 0.0) -> None:
@@ -170,15 +169,9 @@ class Engine:
         for b in data:
             t += self.byte_s
             self._count_out += 1
-            faulty = "to_host" in self.fault_directions
-            if faulty and self.knobs.drop_every and self._count_out % self.knobs.drop_every == 0:
-                self.events.append((t, "drop", "to_host"))
-                continue
-            if faulty and self.knobs.garble_every and \
-                    self._count_out % self.knobs.garble_every == 0:
-                self.events.append((t, "garble", "to_host"))
-                b = self._garble(b)
-            self.outbound.append((t, self._to_host_rate(b)))
+            b = self._fault(b, self._count_out, "to_host", t)
+            if b is not None:
+                self.outbound.append((t, self._to_host_rate(b)))
         self._dev_tx_free = t
 
     def command(self) -> None:
@@ -271,13 +264,9 @@ class Engine:
         if self._boot_loss_left > 0:
             self._boot_loss_left -= 1
             return
-        faulty = "to_device" in self.fault_directions
-        if faulty and self.knobs.drop_every and self._count_in % self.knobs.drop_every == 0:
-            self.events.append((self.now, "drop", "to_device"))
+        b = self._fault(b, self._count_in, "to_device", self.now)
+        if b is None:
             return
-        if faulty and self.knobs.garble_every and self._count_in % self.knobs.garble_every == 0:
-            self.events.append((self.now, "garble", "to_device"))
-            b = self._garble(b)
         b = self._to_device_rate(b)
         if self._waiting == "read":
             self._waiting = None
@@ -306,8 +295,6 @@ class Engine:
         except StopIteration:
             self._gen = None
             self._wake = INF
-        except Vanished:
-            raise
 
     def _arm_watchdog(self) -> None:
         wd = self.knobs.watchdog_ms / 1000.0
@@ -321,6 +308,20 @@ class Engine:
         hook = getattr(self.firmware, "on_watchdog", None)
         if hook is not None:
             hook()
+
+    def _fault(self, b: int, count: int, direction: str, t: float) -> int | None:
+        """Byte number ``count`` going ``direction`` after ``drop_every`` / ``garble_every``:
+        None when dropped, else the (possibly garbled) byte."""
+        if direction not in self.fault_directions:
+            return b
+        knobs = self.knobs
+        if knobs.drop_every and count % knobs.drop_every == 0:
+            self.events.append((t, "drop", direction))
+            return None
+        if knobs.garble_every and count % knobs.garble_every == 0:
+            self.events.append((t, "garble", direction))
+            return self._garble(b)
+        return b
 
     def _garble(self, b: int) -> int:
         return (b + self._rng.randrange(1, 256)) % 256

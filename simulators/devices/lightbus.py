@@ -15,13 +15,11 @@ class LightBus:
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
-        self._lit: dict[int, frozenset[int]] = {}
         self._last: frozenset[int] = frozenset()
         self.shutters: list[tuple[float, float]] = []
 
     def publish(self, source: object, lit: frozenset[int]) -> None:
         with self._lock:
-            self._lit[id(source)] = frozenset(lit)
             self._last = frozenset(lit)
 
     def lit(self) -> frozenset[int]:
