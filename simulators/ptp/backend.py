@@ -18,6 +18,14 @@ EP_OUT, EP_IN, EP_INT = 0x01, 0x82, 0x83
 PACKET = 512
 
 
+def _fill(buff, data: bytes) -> int:
+    """Copy the head of ``data`` that fits into pyusb's ``buff`` (an ``array`` or a
+    bytearray); return the byte count."""
+    n = min(len(buff), len(data))
+    buff[:n] = type(buff)(buff.typecode, data[:n]) if hasattr(buff, "typecode") else data[:n]
+    return n
+
+
 class _Desc:
     def __init__(self, **fields) -> None:
         self.__dict__.update(fields)
@@ -119,18 +127,14 @@ class PtpBackend(usb.backend.IBackend):
             self._zlp_due = len(cam._partial) % PACKET == 0
         n = min(len(buff), len(cam._partial))
         n = n - n % PACKET if n > PACKET and n < len(cam._partial) else n
-        buff[:n] = type(buff)(buff.typecode, cam._partial[:n]) if hasattr(buff, "typecode") \
-            else cam._partial[:n]
+        _fill(buff, cam._partial[:n])
         cam._partial = cam._partial[n:]
         return n
 
     def intr_read(self, dev_handle, ep, intf, buff, timeout):
         if not self.camera.events:
             raise usb.core.USBError("Operation timed out", errno=errno.ETIMEDOUT)
-        ev = self.camera.events.popleft()
-        n = min(len(buff), len(ev))
-        buff[:n] = type(buff)(buff.typecode, ev[:n]) if hasattr(buff, "typecode") else ev[:n]
-        return n
+        return _fill(buff, self.camera.events.popleft())
 
     def ctrl_transfer(self, dev_handle, bmRequestType, bRequest, wValue, wIndex, data, timeout):
         # GET_DESCRIPTOR (string): index 0 = language list, 1–3 maker, product, serial
@@ -142,8 +146,5 @@ class PtpBackend(usb.backend.IBackend):
                 text = ["", "rtiacq", "Simulated PTP camera", self.camera.serial][index]
                 raw = text.encode("utf-16-le")
                 payload = bytes([2 + len(raw), 3]) + raw
-            n = min(len(data), len(payload))
-            data[:n] = type(data)(data.typecode, payload[:n]) if hasattr(data, "typecode") \
-                else payload[:n]
-            return n
+            return _fill(data, payload)
         return 0
