@@ -79,11 +79,8 @@ class Serial(SerialBase):
     @property
     def lit(self) -> frozenset[int]:
         """LEDs lit at the clock's present time (0-based rtiacq indices)."""
-        if self._sim is None:
-            return frozenset()
-        if not self._sim.vanished:
-            self._sim.run_until(self.clock.now())
-        return self._sim.lit
+        sim = self.sim
+        return frozenset() if sim is None else sim.lit
 
     # -------------------------------------------------------------- data path
     def _check(self):
@@ -138,9 +135,9 @@ class Serial(SerialBase):
 
     def _bytes_to(self, buf: bytes, expected: bytes) -> int:
         """Queued bytes until ``expected`` completes; a large number when it is not queued."""
-        data = buf[-(len(expected) - 1):] if len(expected) > 1 else b""
+        data = bytearray(buf[-(len(expected) - 1):] if len(expected) > 1 else b"")
         for k, (_, b) in enumerate(self._sim.outbound, 1):
-            data += bytes([b])
+            data.append(b)
             if data.endswith(expected):
                 return k
         return 1 << 30
