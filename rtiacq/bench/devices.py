@@ -20,9 +20,10 @@ import argparse
 import json
 import time
 
+from drivers.domes import DRIVERS
 from rtiacq.bench._timing import print_table
 
-MODELS = ("rtiacq", "elexol", "gwu", "nab", "rtipy", "minirti")
+MODELS = tuple(DRIVERS)
 TARGET_MS = 2.0
 
 
