@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 from rtiacq.cli._common import Reporter, add_input_options, add_output_options
 from rtiacq.cli.fit import add_fit_options, options_from
@@ -55,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
             ev = leave_one_out(mlic, lights, args.loo_model, frames=args.frames,
                                options=options_from(args), names=mlic.names,
                                space=args.space, mask=mask, rbf=args.rbf)
+        ev = dataclasses.replace(ev, mask=args.mask)  # the mask's name, as evaluate_model has
         what = f"leave-one-out {args.loo_model} on {args.model_or_dir}"
     else:
         if not args.test_dir:
@@ -70,7 +72,6 @@ def run(args: argparse.Namespace) -> int:
                                 space=args.space, mask=mask,
                                 mask_name=args.mask, rbf=args.rbf)
         what = f"{model.model} model {args.model_or_dir} against {args.test_dir}"
-    ev = type(ev)(space=ev.space, mask=args.mask, images=ev.images)
     rep.say(f"{what}: space {ev.space}, mask {ev.mask or 'none (whole image)'}")
     for s in ev.images:
         rep.detail(f"  {s.name}: PSNR {s.psnr_db:.2f} dB, SSIM {s.ssim:.4f}")
