@@ -55,8 +55,6 @@ def _sampled_rows(stack: Stack, lights: FitLights, *, fit_space: str, n_samples:
     rows = np.unique(np.round(np.linspace(0, H - 1, nrows)).astype(np.intp))
     X = np.stack([to_float(np.asarray(stack.native(i))[rows], stack.encoding, space=fit_space)
                   for i in range(lights.n)]).astype(np.float32, copy=False)
-    if X.shape[0] != lights.n:
-        return None
     if not np.all(np.isfinite(X)):
         raise FitError("sample values contain NaN or inf; check the input frames")
     return X
