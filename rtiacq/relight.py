@@ -85,7 +85,6 @@ def relight_to_folder(model: Model, names: Sequence[str], directions: np.ndarray
         raise InputError(f"{len(names)} names for {len(dirs)} lights")
     outp = Path(out)
     outp.parent.mkdir(parents=True, exist_ok=True)
-    written = []
     with atomic_dir(outp) as tmp:
         files = []
         for name, d in zip(names, dirs, strict=True):
