@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -195,7 +196,6 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{m}: {best[f'{m} / decode']:.2f}x decode (limit {lim:g}x): "
                       f"{'ok' if ok else 'OVER'}")
         for m in models:
-            import shutil
             shutil.rmtree(tmp / f"model-{m}", ignore_errors=True)
         if args.big:
             w, h = (int(v) for v in args.big_size.lower().split("x"))
