@@ -10,6 +10,8 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from typing import Any, TypeVar
 
+from rtiacq.core.jsonio import json_default
+
 T = TypeVar("T")
 
 
@@ -46,7 +48,7 @@ class Reporter:
 
     def emit_json(self, doc: Any) -> None:
         if self.json:
-            print(json.dumps(doc, indent=2, default=_json_default))
+            print(json.dumps(doc, indent=2, default=json_default))
 
     def track(self, items: Iterable[T], total: int, label: str) -> Iterator[T]:
         """Iterate with a progress bar on a terminal, plain log lines otherwise."""
@@ -81,16 +83,3 @@ class Reporter:
         yield
         self.detail(f"{label}: {time.perf_counter() - t0:.2f} s")
 
-
-def _json_default(obj: Any) -> Any:
-    try:
-        import numpy as np
-        if isinstance(obj, np.generic):
-            return obj.item()
-        if isinstance(obj, np.ndarray):
-            return obj.tolist()
-    except ImportError:  # pragma: no cover
-        pass
-    if hasattr(obj, "__fspath__"):
-        return str(obj)
-    raise TypeError(f"cannot serialise {type(obj).__name__}")

@@ -15,13 +15,14 @@ from rtiacq.core.errors import FormatError, InputError, VersionError
 FORMAT_VERSION = "1.0"
 
 
-def _default(obj: Any) -> Any:
+def json_default(obj: Any) -> Any:
+    """``default=`` hook for :func:`json.dumps`: numpy arrays and scalars, paths as strings."""
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, np.generic):
         return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
     raise TypeError(f"cannot write {type(obj).__name__} as JSON")
 
 
@@ -35,7 +36,7 @@ def write_json(path: str | os.PathLike, doc: dict, *, indent: int = 2) -> None:
     out.setdefault("format_version", FORMAT_VERSION)
     if list(out)[0] != "format_version":
         out = {"format_version": out.pop("format_version"), **out}
-    text = json.dumps(out, indent=indent, default=_default, ensure_ascii=False) + "\n"
+    text = json.dumps(out, indent=indent, default=json_default, ensure_ascii=False) + "\n"
     write_text_atomic(path, text)
 
 
