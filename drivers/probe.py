@@ -8,7 +8,7 @@ the probe sends ``<0>`` — the only command it ever sends after an identificati
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from drivers.domes import driver_class
 from drivers.errors import DeviceTimeout
@@ -113,8 +113,8 @@ def probe(url: str, *, model: str | None = None, listen_s: float = 2.5,
     hinted = _model_in_sim_url(url)
     if hinted is not None:  # rtisim://NAME: the URL itself names the simulated model
         res = _probe_model(url, hinted)
-        return ProbeResult(**{**res.__dict__, "steps": tuple(steps) + res.steps,
-                              "evidence": f"{res.evidence}; the simulator URL names {hinted}"})
+        return replace(res, steps=tuple(steps) + res.steps,
+                       evidence=f"{res.evidence}; the simulator URL names {hinted}")
     return ProbeResult(url=url, model=None, evidence="silent: nothing answered the listen, "
                        "'?', 'ID?' or '<99>'", confidence="none", steps=tuple(steps),
                        candidates=SILENT_CANDIDATES, has_identity=False)
@@ -129,7 +129,8 @@ def _classify(t: Transport, url: str, seen: bytes, steps: list[str]) -> ProbeRes
         return _known("gwu", url, "echo of '?' + 'Did nothing; that key is not assigned "
                       "to a command.'", "likely", steps, firmware="1.0")
     if b"I received: ?" in seen:
-        first = _text(seen)[_text(seen).index("I received: ?"):][:40]
+        text = _text(seen)
+        first = text[text.index("I received: ?"):][:40]
         return _known("rtipy", url, f"'?' → {first!r} (RTIPy has no identify: recognised "
                       "by its echo text)", "likely", steps)
     if b"OK model=" in seen:
