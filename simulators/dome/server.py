@@ -51,7 +51,7 @@ class DomeServer:
         except Vanished:
             return False
 
-    def pump(self, fd_read, fd_write, *, recv, send) -> bool:
+    def pump(self, fd_read, *, recv, send) -> bool:
         """Serve one connection until the host goes away; False when the device vanished."""
         eng = self.engine
         while True:
@@ -98,7 +98,7 @@ def serve_tcp(server: DomeServer, port: int) -> None:
                 return None
             return data if data else None
 
-        server.pump(conn, conn, recv=recv, send=conn.sendall)
+        server.pump(conn, recv=recv, send=conn.sendall)
         conn.close()
 
 
@@ -136,7 +136,7 @@ def serve_pty(server: DomeServer) -> None:
             except OSError:
                 pass
 
-        server.pump(master, master, recv=recv, send=send)
+        server.pump(master, recv=recv, send=send)
         while slave_open():  # wait for the host to close before the next open
             time.sleep(0.02)
         try:
