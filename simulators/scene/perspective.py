@@ -23,8 +23,9 @@ from simulators.scene.spheres import (
     SphereGeom,
     _schlick,
     crop_bounds,
+    crop_means,
     splat,
-    subsample_offsets,
+    subsample_grid,
 )
 
 
@@ -173,17 +174,10 @@ def make_sphere(cam: Pinhole, centre_px: tuple[float, float], radius_px: float, 
     cu, cv = cam.project(c)
     u0, u1, v0, v1 = crop_bounds(cu, cv, app_px * 1.3 + 2, cam.size_px, margin_px)
     ss = int(supersample)
-    off = subsample_offsets(ss)
-    su = (np.arange(u0, u1)[:, None] + off).ravel()
-    sv = (np.arange(v0, v1)[:, None] + off).ravel()
-    gu, gv = np.meshgrid(su, sv)
+    gu, gv = subsample_grid(u0, u1, v0, v1, ss)
     hit, p = _hit_sphere(cam.origin, cam.rays(gu, gv), c, r_mm)
     n = (p - c) / r_mm * hit[..., None]
-    hh, ww = v1 - v0, u1 - u0
-    cov = hit.reshape(hh, ss, ww, ss).mean(axis=(1, 3))
-    nsum = n.reshape(hh, ss, ww, ss, 3).sum(axis=(1, 3))
-    norm = np.linalg.norm(nsum, axis=-1, keepdims=True)
-    nmean = np.where(norm > 0, nsum / np.maximum(norm, 1e-300), np.array([0.0, 0.0, 1.0]))
+    cov, nmean = crop_means(hit, n, ss)
     pts = c + r_mm * nmean
     return SphereGeom((float(cu), float(cv)), float(app_px), kind, c, (u0, v0, u1, v1),
                       cov.astype(np.float32), nmean.astype(np.float32), pts.astype(np.float32))
@@ -232,11 +226,8 @@ def render_highlight(cam: Pinhole, s: SphereGeom, leds: Leds, i: int, *, supersa
     alpha = np.arctan2(a, max(dist - a, a))
     spot = int(np.ceil(s.radius_px * alpha * 1.5)) + 1
     ss = int(supersample)
-    off = (np.arange(ss) + 0.5) / ss - 0.5
     iu, iv = int(np.rint(um)), int(np.rint(vm))
-    su = (np.arange(iu - spot, iu + spot + 1)[:, None] + off).ravel()
-    sv = (np.arange(iv - spot, iv + spot + 1)[:, None] + off).ravel()
-    gu, gv = np.meshgrid(su, sv)
+    gu, gv = subsample_grid(iu - spot, iu + spot + 1, iv - spot, iv + spot + 1, ss)
     dirs = cam.rays(gu, gv)
     r_mm = float(s.center_mm[2])
     hit, p = _hit_sphere(cam.origin, dirs, s.center_mm, r_mm)

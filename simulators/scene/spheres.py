@@ -67,6 +67,31 @@ def subsample_offsets(ss: int) -> np.ndarray:
     return (np.arange(ss) + 0.5) / ss - 0.5
 
 
+def subsample_grid(u0: int, u1: int, v0: int, v1: int, ss: int
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel positions (u, v), each (h·ss, w·ss) float64, of the ``ss²`` sub-samples of every
+    pixel of the box ``[v0:v1, u0:u1]``."""
+    off = subsample_offsets(ss)
+    su = (np.arange(u0, u1)[:, None] + off).ravel()
+    sv = (np.arange(v0, v1)[:, None] + off).ravel()
+    return np.meshgrid(su, sv)
+
+
+def crop_means(inside: np.ndarray, normals: np.ndarray, ss: int
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Per pixel of a sub-sampled crop: the covered fraction (h, w) and the mean unit normal
+    (h, w, 3) of the covered sub-samples (``(0, 0, 1)`` where none is); float64.
+
+    ``inside`` (h·ss, w·ss) bool; ``normals`` (h·ss, w·ss, 3), zero outside.
+    """
+    hh, ww = inside.shape[0] // ss, inside.shape[1] // ss
+    cov = inside.reshape(hh, ss, ww, ss).mean(axis=(1, 3))
+    nsum = normals.reshape(hh, ss, ww, ss, 3).sum(axis=(1, 3))
+    norm = np.linalg.norm(nsum, axis=-1, keepdims=True)
+    nmean = np.where(norm > 0, nsum / np.maximum(norm, 1e-300), np.array([0.0, 0.0, 1.0]))
+    return cov, nmean
+
+
 def make_sphere(center_px: tuple[float, float], radius_px: float, kind: str, *,
                 size_px: tuple[int, int], mm_per_px: float, supersample: int,
                 margin_px: int) -> SphereGeom:
@@ -74,19 +99,13 @@ def make_sphere(center_px: tuple[float, float], radius_px: float, kind: str, *,
     cu, cv = center_px
     u0, u1, v0, v1 = crop_bounds(cu, cv, radius_px, size_px, margin_px)
     ss = int(supersample)
-    off = subsample_offsets(ss)
-    uu = (np.arange(u0, u1)[:, None] + off[None, :]).ravel() - cu      # (w·ss,)
-    vv = (np.arange(v0, v1)[:, None] + off[None, :]).ravel() - cv      # (h·ss,)
-    du, dv = np.meshgrid(uu / radius_px, vv / radius_px)                # (h·ss, w·ss)
+    gu, gv = subsample_grid(u0, u1, v0, v1, ss)                         # (h·ss, w·ss)
+    du, dv = (gu - cu) / radius_px, (gv - cv) / radius_px
     rho2 = du * du + dv * dv
     inside = rho2 < 1.0
     nz = np.sqrt(np.maximum(1.0 - rho2, 0.0))
     n = np.stack([du, -dv, nz], axis=-1) * inside[..., None]
-    hh, ww = v1 - v0, u1 - u0
-    cov = inside.reshape(hh, ss, ww, ss).mean(axis=(1, 3))
-    nsum = n.reshape(hh, ss, ww, ss, 3).sum(axis=(1, 3))
-    norm = np.linalg.norm(nsum, axis=-1, keepdims=True)
-    nmean = np.where(norm > 0, nsum / np.maximum(norm, 1e-300), np.array([0.0, 0.0, 1.0]))
+    cov, nmean = crop_means(inside, n, ss)
     xc, yc = uv_to_xy(cu, cv, size_px, mm_per_px=mm_per_px)
     r_mm = radius_px * mm_per_px
     c_mm = np.array([float(xc), float(yc), r_mm])
@@ -165,11 +184,8 @@ def render_highlight(sph: SphereGeom, leds: Leds, i: int, *, mm_per_px: float,
     r = sph.radius_px
     spot = int(np.ceil(r * alpha * 1.2)) + 1
     ss = int(supersample)
-    off = (np.arange(ss) + 0.5) / ss - 0.5
     iu, iv = int(np.rint(um)), int(np.rint(vm))
-    su = (np.arange(iu - spot, iu + spot + 1)[:, None] + off).ravel()
-    sv = (np.arange(iv - spot, iv + spot + 1)[:, None] + off).ravel()
-    gu, gv = np.meshgrid(su, sv)
+    gu, gv = subsample_grid(iu - spot, iu + spot + 1, iv - spot, iv + spot + 1, ss)
     du = (gu - sph.center_px[0]) / r
     dv = (gv - sph.center_px[1]) / r
     rho2 = du * du + dv * dv
