@@ -66,15 +66,14 @@ def fit_model(stack: Stack, lights: FitLights, name: str, options: FitOptions | 
     opts = options or FitOptions()
     if opts.fit_space not in ("srgb", "linear"):
         raise FitError(f"unknown fit space {opts.fit_space!r}; use srgb or linear")
-    parse_model(name)
+    kind, _ = parse_model(name)
     if out is None:
         return _dispatch(stack, lights, name, opts, None, None)
     t0 = time.perf_counter()
     with model_folder(out) as w:
         shape = coeff_shape(name, stack.size_px, opts)
         sink = w.sink("coeffs", shape) if shape is not None else None
-        chroma = (w.sink("chroma", shape[:2] + (3,))
-                  if parse_model(name)[0] == "lptm" else None)
+        chroma = w.sink("chroma", shape[:2] + (3,)) if kind == "lptm" else None
         model = _dispatch(stack, lights, name, opts, sink, chroma)
         model = model.with_info(seconds=time.perf_counter() - t0)
         w.finish(model, input_info=input_info)
