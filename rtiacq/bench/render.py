@@ -16,6 +16,8 @@ import argparse
 import json
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -47,16 +49,13 @@ class _Clock:
         self.wall += time.perf_counter() - self.w
         self.cpu += time.process_time() - self.c
 
-    def paused(self):
-        clock = self
-
-        class _Pause:
-            def __enter__(self):
-                clock.__exit__()
-
-            def __exit__(self, *exc):
-                clock.__enter__()
-        return _Pause()
+    @contextmanager
+    def paused(self) -> Iterator[None]:
+        self.__exit__()
+        try:
+            yield
+        finally:
+            self.__enter__()
 
 
 def main(argv: list[str] | None = None) -> int:
