@@ -56,20 +56,20 @@ class Reader:
         self.data = data
         self.pos = 0
 
+    def _take(self, fmt: str) -> tuple[int, ...]:
+        """Little-endian ``struct`` fields at the cursor; the cursor moves past them."""
+        vals = struct.unpack_from("<" + fmt, self.data, self.pos)
+        self.pos += struct.calcsize("<" + fmt)
+        return vals
+
     def u8(self) -> int:
-        v = self.data[self.pos]
-        self.pos += 1
-        return v
+        return self._take("B")[0]
 
     def u16(self) -> int:
-        (v,) = struct.unpack_from("<H", self.data, self.pos)
-        self.pos += 2
-        return v
+        return self._take("H")[0]
 
     def u32(self) -> int:
-        (v,) = struct.unpack_from("<I", self.data, self.pos)
-        self.pos += 4
-        return v
+        return self._take("I")[0]
 
     def string(self) -> str:
         if self.pos >= len(self.data):
@@ -82,16 +82,8 @@ class Reader:
         return raw.decode("utf-16-le").rstrip("\x00")
 
     def u16_array(self) -> tuple[int, ...]:
-        n = self.u32()
-        vals = struct.unpack_from(f"<{n}H", self.data, self.pos)
-        self.pos += 2 * n
-        return vals
-
-    def u32_array(self) -> tuple[int, ...]:
-        n = self.u32()
-        vals = struct.unpack_from(f"<{n}I", self.data, self.pos)
-        self.pos += 4 * n
-        return vals
+        """u32 count, then that many u16."""
+        return self._take(f"{self.u32()}H")
 
 
 @dataclass(frozen=True)
