@@ -9,7 +9,6 @@ GetEvent, then the standard GetObjectInfo/GetObject.
 
 from __future__ import annotations
 
-import array
 import errno
 import struct
 import time
@@ -295,4 +294,4 @@ def _is_still_image(dev) -> bool:
         return False
 
 
-__all__ = ["CapturedFile", "PtpCamera", "PtpError", "array"]
+__all__ = ["CapturedFile", "PtpCamera", "PtpError"]
