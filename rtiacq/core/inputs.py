@@ -22,7 +22,7 @@ import numpy as np
 
 from rtiacq.core.errors import FormatError, InputError, RtiacqWarning
 from rtiacq.core.imageio import RAW_EXTENSIONS, encoding_of, image_size, is_image
-from rtiacq.core.lp import LpFile, read_lp
+from rtiacq.core.lp import LpFile, base_stem, read_lp
 
 LP_PREFERENCE = ("lights.lp", "dirs.lp")
 
@@ -92,12 +92,6 @@ def list_images(folder: Path) -> list[Path]:
     except OSError as exc:
         raise InputError(f"cannot list folder: {exc.strerror or exc}", path=folder) from None
     return [p for p in entries if p.is_file() and not p.name.startswith(".") and is_image(p)]
-
-
-def _stem_key(name: str) -> str:
-    base = re.split(r"[\\/]", name)[-1].casefold()
-    stem, dot, _ = base.rpartition(".")
-    return stem if dot else base
 
 
 def _choose_lp(root: Path, lp: str | os.PathLike | None, notes: list[str], *,
@@ -275,7 +269,7 @@ def _frames_without_lp(folder: Path, images: list[Path], notes: list[str]):
 
 def _resolve(name: str, by_name: dict[str, list[Path]], by_stem: dict[str, list[Path]]):
     base = re.split(r"[\\/]", name)[-1].casefold()
-    hits = by_name.get(base) or by_stem.get(_stem_key(name)) or []
+    hits = by_name.get(base) or by_stem.get(base_stem(name)) or []
     return hits[0] if len(hits) == 1 else None
 
 
@@ -284,7 +278,7 @@ def _match(lpf: LpFile, images: list[Path], folder: Path, notes: list[str]):
     by_stem: dict[str, list[Path]] = {}
     for p in images:
         by_name.setdefault(p.name.casefold(), []).append(p)
-        by_stem.setdefault(_stem_key(p.name), []).append(p)
+        by_stem.setdefault(base_stem(p.name), []).append(p)
     resolved = [None if lpf.directions_only else _resolve(n, by_name, by_stem)
                 for n in lpf.names]
     if all(r is not None for r in resolved) and len(set(resolved)) == len(resolved):

@@ -87,7 +87,8 @@ def _number(tok: str) -> float | None:
     return v if math.isfinite(v) else None
 
 
-def _base_stem(name: str) -> str:
+def base_stem(name: str) -> str:
+    """Case-folded file stem of ``name`` (folders, either slash, and extension dropped)."""
     base = re.split(r"[\\/]", name)[-1]
     stem, dot, _ = base.rpartition(".")
     return (stem if dot else base).casefold()
@@ -99,7 +100,7 @@ def _stems_near(folder: Path) -> set[str]:
         try:
             for p in d.iterdir():
                 if p.is_file():
-                    stems.add(_base_stem(p.name))
+                    stems.add(base_stem(p.name))
         except OSError:
             continue
     return stems
@@ -308,7 +309,7 @@ def _check_names(rd: _Reader, names: list[str], entry_lines: list[int],
     stems = _stems_near(rd.path.parent)
     listed = [(ln, n) for n, ln in zip(names, entry_lines, strict=True)]
     listed += [(ln, (line.split() or [""])[0]) for ln, line in extra]
-    missing = [(ln, n) for ln, n in listed if _base_stem(n) not in stems]
+    missing = [(ln, n) for ln, n in listed if base_stem(n) not in stems]
     if len(missing) <= 3:
         for ln, n in missing:
             rd.msg(ln, "warning", f"{n!r} not found next to the .lp")
