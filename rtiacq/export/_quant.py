@@ -22,6 +22,11 @@ def row_bands(height: int, values_per_row: int, *, budget_mb: float = 64.0):
         yield slice(v0, min(height, v0 + step))
 
 
+def printed(values) -> np.ndarray:
+    """``values`` as ``%.9g`` text prints them (what a reader of a text header parses back)."""
+    return np.array([float(f"{v:.9g}") for v in np.asarray(values, np.float64).reshape(-1)])
+
+
 def banded_min_max(values: Callable[[slice], np.ndarray], bands: Iterable[slice],
                    n: int) -> tuple[np.ndarray, np.ndarray]:
     """Exact per-column (lo, hi) of ``values(r).reshape(-1, n)`` over the row slices ``bands``.

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from rtiacq.export._quant import printed
+
 #: OpenLIME's YCoCg-like → RGB map of ``mycc``: G = Y + Cg/2, B = Y − Cg/2 − Co/2, R = B + Co;
 #: rows R, G, B; columns Y, Co, Cg.
 YCC_TO_RGB = np.array([[1.0, 0.5, -0.5],
@@ -22,7 +24,7 @@ def encode_basis(mean: np.ndarray, basis: np.ndarray) -> tuple[list[int], list[f
     mx = np.abs(basis.reshape(M, -1)).max(axis=1)
     rng = 127.0 / np.maximum(mx, 1e-12)
     # the JSON prints the range: use it as it will be read back
-    rng = np.array([float(f"{r:.9g}") for r in rng])
+    rng = printed(rng)
     q0 = np.clip(np.rint(mean.astype(np.float64) * 255.0), 0, 255)
     qs = np.clip(np.rint(127.0 + rng[:, None, None] * basis.astype(np.float64)), 0, 255)
     flat = np.concatenate([q0.reshape(-1), qs.reshape(-1)]).astype(np.int64)

@@ -28,6 +28,7 @@ from rtiacq.export._planes import PLANE_FORMATS, read_plane, write_plane
 from rtiacq.export._quant import (
     banded_min_max,
     dequantise_web,
+    printed,
     quantise_web,
     row_bands,
     value_range,
@@ -134,10 +135,10 @@ def _ordered_doc(model: Model, fields: dict[str, Any], *, fmt: str, quality: int
     if "basis" in fields:
         doc["basis"] = fields["basis"]
     mat: dict[str, Any] = {}
-    if "_range" in fields:
-        mat["range"] = [float(f"{r:.9g}") for r in fields["_range"]]
-    mat["scale"] = [float(f"{s:.9g}") for s in scale]
-    mat["bias"] = [float(f"{b:.9g}") for b in bias]
+    if "_range" in fields:  # scale, bias and range are already as printed (encode_web)
+        mat["range"] = [float(r) for r in fields["_range"]]
+    mat["scale"] = [float(v) for v in scale]
+    mat["bias"] = [float(v) for v in bias]
     doc["materials"] = [mat]
     return doc
 
@@ -163,8 +164,7 @@ def encode_web(model: Model, *, range_quantile: float = 0.995,
     if fields["colorspace"] == "lrgb":  # base colour: raw bytes, scale 1, bias 0 (Relight)
         lo[:3], hi[:3] = 0.0, 1.0
     # quantise with the scale/bias exactly as printed in the JSON
-    scale = np.array([float(f"{s:.9g}") for s in (hi - lo)])
-    bias = np.array([float(f"{b:.9g}") for b in (-lo / (hi - lo))])
+    scale, bias = printed(hi - lo), printed(-lo / (hi - lo))
     lo_r = -bias * scale
     b = np.zeros((H, W, P + (-P) % 3), dtype=np.uint8)
     for r in row_bands(H, W * P):
@@ -280,7 +280,7 @@ def _ycc_to_rgb_terms(v: np.ndarray, typ: str, T: int) -> np.ndarray:
     """
     H, W = v.shape[:2]
     y = np.zeros((H, W, T), np.float64)
-    y[..., : len(range(0, v.shape[-1], 3))] = v[..., 0::3]
+    y[..., : v[..., 0::3].shape[-1]] = v[..., 0::3]
     cb, cr = v[..., 1].astype(np.float64) - 0.5, v[..., 2].astype(np.float64) - 0.5
     offs = np.stack([1.402 * cr, -0.344136 * cb - 0.714136 * cr, 1.772 * cb], axis=-1)
     w0 = 1.0 if typ == "ptm" else 1.0 / math.sqrt(2 * math.pi)
