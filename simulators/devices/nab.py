@@ -40,6 +40,11 @@ class NabFirmware:
         self._update()
         self._say("<UV Turned off.>")
 
+    def _uv_on(self) -> None:
+        self.uv = True
+        self._update()
+        self._say("<UV Turned on.>")
+
     def _off_pair(self) -> None:
         self._uv_off()
         self.white = set()
@@ -87,9 +92,7 @@ class NabFirmware:
             self._all_on()
         elif f == 2:
             self._off_pair()
-            self.uv = True
-            self._update()
-            self._say("<UV Turned on.>")
+            self._uv_on()
         elif f == 3:
             self._off_pair()
             row, col = int(a / 8), a - int(a / 8) * 8
@@ -104,9 +107,7 @@ class NabFirmware:
             self._say("<Initialising UVF photograph>")
             self._off_pair()
             self._off_pair()
-            self.uv = True
-            self._update()
-            self._say("<UV Turned on.>")
+            self._uv_on()
             yield from self._shutter()
             yield Delay(a / 1000.0)
             self._uv_off()
