@@ -9,7 +9,6 @@ else 1 with ``radius_mm`` None: directions are then all that is known).
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import warnings
@@ -261,8 +260,3 @@ def builtin_dome(name: str) -> DomeGeometry:
                          f"{', '.join(builtin_domes()) or 'none'}")
     with resources.as_file(entry) as path:
         return read_dome(path)
-
-
-def parse_dome_doc(doc: dict, *, source: str = "<dict>") -> DomeGeometry:
-    """A :class:`DomeGeometry` from an in-memory `dome.json` document."""
-    return _from_dome_json(Path(source), json.loads(json.dumps(doc)))
