@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
@@ -20,16 +21,12 @@ from simulators.scene.truth import frame_names, lightfield_truth, truth_doc
 
 Progress = Callable[[Iterable, int, str], Iterator]
 
-_SRGB8: np.ndarray | None = None
 
-
+@functools.cache
 def _srgb8_lut() -> np.ndarray:
-    """16-bit linear code → 8-bit sRGB code (exact curve, rounded)."""
-    global _SRGB8
-    if _SRGB8 is None:
-        x = np.arange(65536, dtype=np.float64) / 65535.0
-        _SRGB8 = np.rint(linear_to_srgb(x) * 255.0).astype(np.uint8)
-    return _SRGB8
+    """16-bit linear code → 8-bit sRGB code (exact curve, rounded); built once."""
+    x = np.arange(65536, dtype=np.float64) / 65535.0
+    return np.rint(linear_to_srgb(x) * 255.0).astype(np.uint8)
 
 
 def encode_frame(img: np.ndarray, fmt: str) -> np.ndarray:
