@@ -13,6 +13,13 @@ MATERIAL_NAMES = ("stone", "metal", "ceramic", "wood", "plaster", "gold")
 FORMATS = {"jpg": (".jpg", 8), "png16": (".png", 16), "tiff16": (".tif", 16)}
 
 
+def light_count(lights: str | int | os.PathLike) -> int | None:
+    """N when ``lights`` names a count (``49`` or an int N), None for a geometry file."""
+    if isinstance(lights, int) or (isinstance(lights, str) and lights.isdigit()):
+        return int(lights)
+    return None
+
+
 @dataclass(frozen=True)
 class SceneConfig:
     """Everything that defines a simulated MLIC (defaults as CLI.md).
@@ -162,8 +169,8 @@ def validate(cfg: SceneConfig) -> None:
     if cfg.supersample < 1 or cfg.highlight_supersample < 1 or cfg.grid < 2:
         raise InputError("supersample factors must be ≥ 1 and the light-field grid ≥ 2")
     lights = cfg.lights
-    if isinstance(lights, int) or (isinstance(lights, str) and lights.isdigit()):
-        n = int(lights)
+    n = light_count(lights)
+    if n is not None:
         if not 1 <= n <= 999:
             raise InputError(f"--lights {n} is out of range; give 1 to 999 or a geometry file")
     elif not Path(os.fspath(lights)).is_file():

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simulators.scene.config import SceneConfig
+from simulators.scene.config import SceneConfig, light_count
 
 
 @dataclass(frozen=True)
@@ -72,8 +72,8 @@ def make_leds(cfg: SceneConfig) -> Leds:
     lights = cfg.lights
     bands: list[str] | None = None
     positions = None
-    if isinstance(lights, int) or (isinstance(lights, str) and lights.isdigit()):
-        n = int(lights)
+    n = light_count(lights)
+    if n is not None:
         dirs = core_dome.synthrti_ring_directions() if n == 49 else core_dome.even_directions(n)
     else:
         geom = core_dome.read_dome(os.fspath(lights))
