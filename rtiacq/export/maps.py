@@ -13,6 +13,7 @@ import numpy as np
 
 from rtiacq.core.colour import linear_to_srgb
 from rtiacq.core.errors import ExportError, FormatError
+from rtiacq.core.geometry import normalize
 from rtiacq.core.imageio import read_image, write_image
 from rtiacq.fit.base import Model
 
@@ -20,8 +21,7 @@ from rtiacq.fit.base import Model
 def encode_normals(normals: np.ndarray, *, bits: int = 8) -> np.ndarray:
     """Unit normals (H, W, 3) → uint8/uint16 (H, W, 3), ``round((n+1)/2·(2^bits − 1))``."""
     top = (1 << bits) - 1
-    n = np.asarray(normals, dtype=np.float64)
-    n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+    n = normalize(normals)
     v = np.clip(np.rint((n + 1.0) / 2.0 * top), 0, top)
     return v.astype(np.uint8 if bits == 8 else np.uint16)
 
@@ -30,7 +30,7 @@ def decode_normals(pixels: np.ndarray) -> np.ndarray:
     """uint8/uint16 (H, W, 3) RGB normal map → unit normals float32 (``v/top·2 − 1``, renormalised)."""
     top = 255.0 if pixels.dtype == np.uint8 else 65535.0
     n = pixels.astype(np.float64) / top * 2.0 - 1.0
-    return (n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)).astype(np.float32)
+    return normalize(n).astype(np.float32)
 
 
 def write_normal_map(path: str | Path, normals: np.ndarray, *, bits: int = 8) -> Path:
@@ -85,7 +85,7 @@ def model_normals(model: Model) -> np.ndarray:
                   for k in (1, 5, 9)])
     bright = np.stack([render(model, li).sum(axis=-1) for li in L], axis=-1)  # (H, W, 3)
     n = bright.astype(np.float64) @ np.linalg.inv(L).T
-    return (n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)).astype(np.float32)
+    return normalize(n).astype(np.float32)
 
 
 def model_albedo(model: Model) -> tuple[np.ndarray, str]:
