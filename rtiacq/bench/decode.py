@@ -15,7 +15,7 @@ from pathlib import Path
 
 from rtiacq.bench import shared_data_dir
 from rtiacq.bench._timing import peak_rss_mb, print_table, timed
-from rtiacq.core.imageio import image_size, read_image
+from rtiacq.core.imageio import read_image
 
 
 def decode_seconds(paths: Sequence[str | os.PathLike], *, repeat: int = 1) -> float:
@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rtiacq.bench decode: {exc}")
         return 2
     paths = found.frame_paths
-    w, h = image_size(paths[0])
+    w, h = found.size_px
     mp = len(paths) * w * h / 1e6
     sec = decode_seconds(paths, repeat=args.repeat)
     row = {"what": "decode (read_image)", "folder": str(folder), "frames": len(paths), "size": f"{w}x{h}",
