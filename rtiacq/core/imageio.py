@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rtiacq.core.atomic import atomic_path
+from rtiacq.core.atomic import write_bytes_atomic
 from rtiacq.core.colour import linear_to_srgb, srgb_to_linear
 from rtiacq.core.errors import InputError
 from rtiacq.core.imagefacts import has_srgb_profile
@@ -365,9 +365,7 @@ def write_image(path: str | os.PathLike, rgb: np.ndarray, *, bits: int = 8,
     params: list[int] = []
     if ext in (".jpg", ".jpeg"):
         params = [cv2.IMWRITE_JPEG_QUALITY, int(quality)]
-    with atomic_path(p) as tmp:
-        ok, buf = cv2.imencode(ext, a, params)
-        if not ok:
-            raise InputError("OpenCV could not encode the image", path=p)
-        with open(tmp, "wb") as fh:
-            fh.write(buf.tobytes())
+    ok, buf = cv2.imencode(ext, a, params)
+    if not ok:
+        raise InputError("OpenCV could not encode the image", path=p)
+    write_bytes_atomic(p, buf.tobytes())
