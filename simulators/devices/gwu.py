@@ -40,6 +40,11 @@ class GwuFirmware:
     def _light(self, obj: int | None) -> None:
         self.io.set_lit(() if obj is None or not 0 <= obj < N_LEDS else (obj,))
 
+    def _show(self, n: int) -> None:
+        """Light LED object ``n`` and report it, as the ``0`` and ``.`` keys do."""
+        self._light(n)
+        self._say(f"LED number: {n}; on pin {n % 8 + 1}")
+
     def run(self):
         for line in BOOT:
             self._say(line)
@@ -48,9 +53,7 @@ class GwuFirmware:
             b = yield Read()
             self._say(chr(b) if b != 0x0A else "")
             self.io.command()
-            restart = yield from self._key(b)
-            if restart:
-                return
+            yield from self._key(b)
             self._prompt()
 
     def _wait_key(self):
@@ -64,15 +67,12 @@ class GwuFirmware:
             self._say("!Please disable newlines!")
         elif k == "0":
             if self.counter < N_LEDS:
-                self._light(self.counter)
-                self._say(f"LED number: {self.counter}; on pin {self.counter % 8 + 1}")
+                self._show(self.counter)
                 self.counter += 1
         elif k == ".":
             if self.counter > 1:
                 self.counter -= 1
-                n = self.counter - 1
-                self._light(n)
-                self._say(f"LED number: {n}; on pin {n % 8 + 1}")
+                self._show(self.counter - 1)
         elif k == "x":
             self._light(None)
             self.counter = 0
@@ -131,7 +131,6 @@ class GwuFirmware:
         else:
             for line in NOTHING:
                 self._say(line)
-        return False
 
 
 def factory(io) -> GwuFirmware:
