@@ -199,22 +199,21 @@ def write_web(folder: str | Path, model: Model, *, quality: int = 95, plane_form
         raise ExportError("exists and is not a web RTI folder; choose another --out "
                           "(an existing web folder is replaced)", path=out)
     with atomic_dir(out) as tmp:
-        for j in range(b.shape[-1] // 3):
-            rgb = np.ascontiguousarray(b[..., 3 * j:3 * j + 3])
+
+        def put(name: str, rgb: np.ndarray, *, quality: int, ycbcr: bool) -> None:
             if tiled:
-                write_dzi(tmp / f"plane_{j}", rgb, fmt=plane_format, quality=quality, ycbcr=ycbcr)
+                write_dzi(tmp / name, rgb, fmt=plane_format, quality=quality, ycbcr=ycbcr)
             else:
-                write_plane(tmp / f"plane_{j}.{plane_format}", rgb, plane_format,
+                write_plane(tmp / f"{name}.{plane_format}", rgb, plane_format,
                             quality=quality, ycbcr=ycbcr)
+
+        for j in range(b.shape[-1] // 3):
+            put(f"plane_{j}", np.ascontiguousarray(b[..., 3 * j:3 * j + 3]), quality=quality,
+                ycbcr=ycbcr)
         if normals:
             from rtiacq.export.maps import encode_normals, model_normals
 
-            nmap = encode_normals(model_normals(model))
-            if tiled:
-                write_dzi(tmp / "normals", nmap, fmt=plane_format, quality=100, ycbcr=False)
-            else:
-                write_plane(tmp / f"normals.{plane_format}", nmap, plane_format, quality=100,
-                            ycbcr=False)
+            put("normals", encode_normals(model_normals(model)), quality=100, ycbcr=False)
         (tmp / "info.json").write_text(_json_text(doc), encoding="utf-8")
     return out / "info.json"
 
