@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from rtiacq.core.geometry import uv_to_xy
+from rtiacq.core.geometry import uv_to_xy, xy_to_uv
 from simulators.scene import heightfield
 from simulators.scene.lights import Leds
 from simulators.scene.spheres import (
@@ -54,9 +54,8 @@ class Pinhole:
         """Pixel (u, v) (..., 2) of scene points p (..., 3) mm."""
         p = np.asarray(p, np.float64)
         s = self.distance_mm / (self.distance_mm - p[..., 2])
-        w, h = self.size_px
-        return np.stack([p[..., 0] * s / self.mm_per_px + (w - 1) / 2,
-                         -p[..., 1] * s / self.mm_per_px + (h - 1) / 2], axis=-1)
+        return np.stack(xy_to_uv(p[..., 0] * s, p[..., 1] * s, self.size_px,
+                                 mm_per_px=self.mm_per_px), axis=-1)
 
 
 def make_pinhole(focal_mm: float, sensor_mm: float, size_px: tuple[int, int],

@@ -18,6 +18,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from rtiacq.core.geometry import xy_to_uv
+
 #: a blocker must rise this far (mm) above the ray to count (absorbs interpolation noise)
 EPS_MM = 1e-4
 
@@ -154,8 +156,7 @@ def sphere_shadow_box(centre_mm: np.ndarray, radius_mm: float, *, light_dir: np.
             pts.append(lp[:2] + (corners[:, :2] - lp[:2]) * s[:, None])
     xy = np.concatenate(pts)
     w, h = size_px
-    u = xy[:, 0] / mm_per_px + (w - 1) / 2
-    v = -xy[:, 1] / mm_per_px + (h - 1) / 2
+    u, v = xy_to_uv(xy[:, 0], xy[:, 1], size_px, mm_per_px=mm_per_px)
     u0, u1 = max(0, int(np.floor(u.min())) - margin_px), min(w, int(np.ceil(u.max())) + margin_px + 1)
     v0, v1 = max(0, int(np.floor(v.min())) - margin_px), min(h, int(np.ceil(v.max())) + margin_px + 1)
     if u1 <= u0 or v1 <= v0:
