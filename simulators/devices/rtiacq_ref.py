@@ -57,9 +57,9 @@ class RtiacqFirmware:
             if b == 0x0A:
                 summed = b"*" in line  # a request with a checksum gets one back
                 if overflow:
-                    yield from self._reply(self._tag_of(line), summed, "ERR 5 line too long")
+                    self._reply(self._tag_of(line), summed, "ERR 5 line too long")
                 elif framing:
-                    yield from self._reply(self._tag_of(line), summed, "ERR 6 framing")
+                    self._reply(self._tag_of(line), summed, "ERR 6 framing")
                 else:
                     yield from self._line(bytes(line))
                 line = bytearray()
@@ -113,7 +113,7 @@ class RtiacqFirmware:
             if 1 <= len(head) - 1 <= 5 and head[1:].isdigit() and rest:
                 tag, body = head[1:], rest
             else:
-                yield from self._reply(None, None, "ERR 1 unknown command")
+                self._reply(None, None, "ERR 1 unknown command")
                 return
         want_sum = None
         if "*" in body:
@@ -123,20 +123,18 @@ class RtiacqFirmware:
             want_sum = given
             calc = f"{checksum(text[:star].encode()):02X}"
             if len(given) != 2 or given != calc:
-                yield from self._reply(tag, True, "ERR 4 checksum")
+                self._reply(tag, True, "ERR 4 checksum")
                 return
         reply = yield from self._execute(body.split(" "))
         if reply.startswith("OK"):
             self._last_valid = self.io.now
-        yield from self._reply(tag, want_sum is not None, reply)
+        self._reply(tag, want_sum is not None, reply)
 
     def _reply(self, tag: str | None, with_sum: bool | None, text: str):
         line = (f"@{tag} " if tag is not None else "") + text
         if with_sum:
             line += f"*{checksum(line.encode()):02X}"
         self.io.send(line + "\n")
-        return
-        yield  # pragma: no cover - makes this a generator
 
     # ---------------------------------------------------------------- commands
     def _execute(self, words: list[str]):
