@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rtiacq.core.geometry import normalize
 from simulators.scene.config import SceneConfig, light_count
 
 
@@ -60,11 +61,6 @@ class Leds:
         return float(self.gains[i] * (self.radius_mm / a) ** 2)
 
 
-def _unit(d: np.ndarray) -> np.ndarray:
-    d = np.asarray(d, np.float64)
-    return d / np.linalg.norm(d, axis=-1, keepdims=True)
-
-
 def make_leds(cfg: SceneConfig) -> Leds:
     """Directions, positions, gains and colours of the configured light set."""
     from rtiacq.core import dome as core_dome
@@ -86,7 +82,7 @@ def make_leds(cfg: SceneConfig) -> Leds:
             if geom.radius_mm is None and np.allclose(np.linalg.norm(positions, axis=1), 1):
                 raise InputError("this geometry file holds directions only; give --near "
                                  "RADIUS in field widths", path=os.fspath(lights))
-    dirs = _unit(dirs)
+    dirs = normalize(dirs)
     n = len(dirs)
     if cfg.directional:
         kind, radius = "directional", float(cfg.dome_radius_mm)
