@@ -16,8 +16,8 @@ from rtiacq.core.lightfield import LightField
 def with_dark_frame(names, paths, reader, encoding, dark):
     """Drop the dark frame from the stack (when it is one of the frames) and subtract it,
     in linear light, from every frame the reader returns."""
-    from rtiacq.core.colour import linear_to_srgb, srgb_to_linear
-    from rtiacq.core.imageio import read_image
+    from rtiacq.core.colour import linear_to_srgb
+    from rtiacq.core.imageio import read_image, to_float
 
     dp = Path(dark)
     idx = [i for i, p in enumerate(paths) if Path(p).name == dp.name]
@@ -27,12 +27,7 @@ def with_dark_frame(names, paths, reader, encoding, dark):
         dp = Path(paths[0]).parent / dark  # a name in the input folder
     d = read_image(dp).pixels
     full = 255.0 if d.dtype == np.uint8 else 65535.0
-
-    def lin(a):
-        x = a.astype(np.float32) / np.float32(full)
-        return srgb_to_linear(x).astype(np.float32) if encoding == "srgb" else x
-
-    d_lin = lin(d)
+    d_lin = to_float(d, encoding)
     keep = [i for i in range(len(paths)) if i not in idx]
 
     def sub_reader(k: int) -> np.ndarray:
@@ -40,7 +35,7 @@ def with_dark_frame(names, paths, reader, encoding, dark):
         if a.shape != d.shape:
             raise CalibrationError(f"dark frame {dp.name} is {d.shape[1]}x{d.shape[0]}, the "
                                    f"frames {a.shape[1]}x{a.shape[0]}", path=dp)
-        x = np.clip(lin(a) - d_lin, 0.0, 1.0)
+        x = np.clip(to_float(a, encoding) - d_lin, 0.0, 1.0)
         if encoding == "srgb":
             x = linear_to_srgb(x)
         return np.round(x * full).astype(a.dtype)
