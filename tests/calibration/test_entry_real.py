@@ -111,33 +111,78 @@ def test_marble_automatic_within_one_degree(marble):
     assert _report("marble", angle_deg(res.lights.directions, ref), ref) <= 1.0
 
 
+@pytest.fixture(scope="module")
+def coin_result(coin):
+    """The coin calibrated once, automatic spheres. Relight measures every highlight against
+    one fixed circle per sphere: no drift correction (as for the marble; with it the frames'
+    1-10 px shifts move the lights)."""
+    return calibrate(coin, CalibrationOptions(align="off"))
+
+
+# Relight's circles on the coin, recovered by matching its sphere_N.png (the circle's inner
+# box, 2 r sin 50°) into the stack max: with them, Relight's own highlight rule reproduces
+# info.json to 1.09° mean.
+_RELIGHT_COIN_CIRCLES = (((337.0, 1495.0), 86.2), ((4403.0, 1601.0), 64.0))
+
+
+def _disc_in_lit_frame(coin, sphere):
+    """The sphere's dark disc where the felt around it is brightest (a grazing light): the
+    steepest-edge circle fitted to the half of the rays with the strongest edges."""
+    import cv2
+
+    from calibration.circle import fit_circle, radial_edge_points
+
+    (cu, cv_), r = sphere.center_px, sphere.radius_px
+    m = int(1.5 * r)
+    u0, v0 = int(cu) - m, int(cv_) - m
+    best = None
+    for p in sorted(coin.glob("*_rti.jpg")):
+        g = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)[v0:v0 + 2 * m, u0:u0 + 2 * m]
+        yy, xx = np.mgrid[0:g.shape[0], 0:g.shape[1]]
+        rr = np.hypot(xx - (cu - u0), yy - (cv_ - v0)) / r
+        contrast = np.median(g[(rr > 1.05) & (rr < 1.25)]) / (np.median(g[rr < 0.9]) + 1.0)
+        if best is None or contrast > best[0]:
+            best = (contrast, g.astype(np.float32))
+    pts, strength = radial_edge_points(best[1], (cu - u0, cv_ - v0), r, n_rays=180,
+                                       search=0.2)
+    fit = fit_circle(pts[strength > np.median(strength)])
+    return np.array(fit.center_px) + (u0, v0), fit.radius_px
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="cause found: the sphere circles, not the "
-                   "highlights nor the frame order. These are small glass (transparent) "
-                   "balls: the bright highlight cluster sits in an inner dark disc inside a "
-                   "larger glass outline (r ~120 px), so the rim is ambiguous. Relight's "
-                   "sphere_N.png is its inner box (2 r sin 50 deg, alpha = disc); matched "
-                   "into the stack max (corr 0.74/0.63) it puts Relight's circles at "
-                   "(337, 1495) r 86.2 and (4403, 1601) r 64.0 px; ours are (335.1, 1480.5) "
-                   "r 83.4 and (4419.0, 1589.5) r 60.1: 15 and 20 px off. With Relight's "
-                   "circles, Relight's own highlight rule (qGray >= 240 lowered to 0.5 pct "
-                   "of the box, barycentre, shrinking window) reproduces info.json to 1.09 "
-                   "deg mean (info.json = mean of the two sphere directions; each sphere "
-                   "alone 12 deg); our highlights (default run) lie 0.6 / 2.7 px (median) "
-                   "from those; our pipeline with Relight's circles (align off): 12.1 / "
-                   "14.3 deg per sphere, 5.7 deg fused (near model), 3.7 deg as the mean "
-                   "of the sphere directions; with our circles 21.8 deg. The near-model "
-                   "ray residual is 14.8 deg (ours) and 22.2 deg (Relight's circles): "
-                   "neither circle is physically consistent, i.e. a mirror-sphere model "
-                   "fits these glass balls poorly. Excluded before: frame order, flips, "
-                   "rotations, the IMX708 pinhole, radius scaling; rtiacq's lights relight "
-                   "better (leave-one-out HSH3 30.53 vs 30.17 dB)")
-def test_coin_two_spheres_within_1_5_degrees(coin):
+def test_coin_circles_match_the_disc_seen_in_a_lit_frame(coin, coin_result):
+    """Why the coin disagrees with info.json. These are small glass balls: a dark inner disc
+    inside a larger glass outline. In the frame whose light rakes the felt around sphere 1,
+    the disc stands dark against it; measured: its circle is 1.3 px from our fit and 13.9 px
+    from Relight's (whose circle sits ~14 px lower, on the bright crescent below the disc)."""
+    s = coin_result.spheres[0]
+    assert s.center_px[0] < 1000  # sphere 1 is the left one
+    centre, radius = _disc_in_lit_frame(coin, s)
+    ours = np.hypot(*(centre - s.center_px))
+    relight = np.hypot(*(centre - _RELIGHT_COIN_CIRCLES[0][0]))
+    print(f"lit-frame disc ({centre[0]:.1f}, {centre[1]:.1f}) r {radius:.1f}: "
+          f"{ours:.1f} px from ours, {relight:.1f} px from Relight's")
+    assert ours <= 3.0 and abs(radius - s.radius_px) <= 3.0
+    assert relight >= 10.0
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=False, reason="the reference's circles are not the spheres' "
+                   "outlines: small glass (transparent) balls, a dark inner disc inside a "
+                   "larger glass outline (r ~120 px). Relight's circles (from its sphere_N.png "
+                   "inner boxes) are (337, 1495) r 86.2 and (4403, 1601) r 64.0 px; ours "
+                   "(335.1, 1480.5) r 83.4 and (4419.0, 1589.5) r 60.1. In single frames lit "
+                   "at grazing, where the disc stands dark against the bright felt, the disc "
+                   "fits 1.3-7 px from ours and 14-23 px from Relight's (see "
+                   "test_coin_circles_match_the_disc_seen_in_a_lit_frame). With Relight's "
+                   "circles, Relight's highlight rule reproduces info.json to 1.09 deg; our "
+                   "highlights lie 0.6 / 2.7 px (median) from Relight's; with our circles we "
+                   "are 21.8 deg off. rtiacq's lights relight better (leave-one-out HSH3 "
+                   "30.53 vs 30.17 dB)")
+def test_coin_two_spheres_within_1_5_degrees(coin, coin_result):
     ref = np.array(json.loads((coin / "output" / "info.json").read_text())["lights"])
     ref = ref.reshape(-1, 3)
-    # Relight measures every highlight against one fixed circle per sphere: no drift
-    # correction (as for the marble; with it the frames' 1-10 px shifts move the lights)
-    res = calibrate(coin, CalibrationOptions(align="off"))
+    res = coin_result
     assert len(res.spheres) == 2
     for k, s in enumerate(res.spheres):
         _report(f"coin, sphere {s.id} alone", angle_deg(res.sphere_directions[k], ref), ref)
@@ -146,13 +191,13 @@ def test_coin_two_spheres_within_1_5_degrees(coin):
 
 
 @pytest.mark.slow
-def test_coin_leave_one_out_hsh3_with_our_lights_at_least_as_good(coin):
+def test_coin_leave_one_out_hsh3_with_our_lights_at_least_as_good(coin, coin_result):
     """Better lights relight better: LOO HSH3 (frames /4, 6 held out, 8-bit sRGB PSNR)."""
     from rtiacq.bench.calibrate import loo_rows
     from rtiacq.core.inputs import find_input
 
     found = find_input(coin)
-    res = calibrate(coin, CalibrationOptions(align="off"))
+    res = coin_result
     rows = {r["lights"]: r for r in loo_rows(found, res)}
     print({k: round(v["mean_psnr_db"], 3) for k, v in rows.items()})
     assert rows["rtiacq"]["mean_psnr_db"] >= rows["info.json"]["mean_psnr_db"]
