@@ -30,10 +30,21 @@ from calibration.near import (
 from calibration.per_sphere import sphere_directions, sphere_highlights
 from calibration.reflection import focal_px_from_mm
 from calibration.scan import StackScan, scan_frames
-from calibration.spheres import Sphere, crop_box, detect_spheres, refine_sphere, renumber
+from calibration.spheres import (
+    Sphere,
+    crop_box,
+    find_spheres,
+    refind_registered,
+    refit_spheres,
+    renumber,
+)
 from calibration.vet import drop_rejected, rejection_summary
 from rtiacq.core.errors import CalibrationError
 from rtiacq.core.lightfield import LightField
+
+# a drift above this (px) smears the spheres' rims in the stack statistics: they are
+# found again on the stack registered by the measured drift
+_SMEAR_PX = 1.0
 
 
 @dataclass(frozen=True)
@@ -225,15 +236,11 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         steps.append(Step("find_spheres", False, f"{len(spheres)} sphere(s) given "
                           f"({spheres[0].source})", tick()))
     else:
-        found = detect_spheres(scan)
-        if not found:
+        spheres = find_spheres(scan, kind=opt.sphere_kind)
+        if not spheres:
             raise CalibrationError(
                 f"no reflective sphere found in the {n} frames (no highlight trail with a "
                 f"circular rim)", hint="pass --spheres SPHERES.json or a .relight project")
-        spheres = [refine_sphere(scan, c, r, sphere_id=k + 1, kind=opt.sphere_kind)
-                   for k, (c, r, _s) in enumerate(found)]
-        spheres.sort(key=lambda s: (s.center_px[1] > scan.size_px[1] / 2, s.center_px[0]))
-        spheres = renumber(spheres)
         steps.append(Step("find_spheres", True, f"{len(spheres)} sphere(s) found from the "
                           f"highlight trails; rims fitted to sub-pixel on full-resolution "
                           f"crops", tick()))
@@ -259,6 +266,16 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
                 alignment.update(applied=False, model=None, warps=None)
             else:
                 alignment["warps"] = [[[1.0, 0.0, -du], [0.0, 1.0, -dv]] for du, dv in shifts]
+                if not opt.spheres and np.abs(graph_raw).max() > _SMEAR_PX:
+                    # the drift smears the rims in the stack statistics: find the spheres
+                    # again on the stack seen registered by the measured drift
+                    spheres, k = refind_registered(scan, spheres, graph_raw,
+                                                   kind=opt.sphere_kind)
+                    steps.append(Step("find_spheres_registered", k > 0,
+                                      f"{k} of {len(spheres)} sphere(s) refitted on the stack "
+                                      f"registered by the measured drift (max "
+                                      f"{np.abs(graph_raw).max():.1f} px) where the rim fits "
+                                      f"markedly better", tick()))
         else:
             shifts = np.zeros((n, 2))
         steps.append(Step("registration", alignment["applied"],
@@ -317,6 +334,8 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
                    if np.any(shifts) else None)
         if refined is not None:
             shifts = decide_refined(alignment, refined, shifts, opt.drift_threshold_px)
+            if not opt.spheres and np.abs(shifts).max() > _SMEAR_PX:
+                spheres = refit_spheres(scan, spheres, shifts)
         if np.abs(shifts - first).max() > 0.5:  # the spheres sit elsewhere: search again
             all_hl = sphere_highlights(scan, spheres, shifts, opt)
         if refined is not None or np.any(shifts != first):

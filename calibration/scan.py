@@ -152,3 +152,43 @@ def _reduce(g: np.ndarray, scale: int, shape: tuple[int, int]) -> np.ndarray:
             out = cv2.pyrDown(out)
         return out[:hh, :ww]
     return cv2.resize(g[: hh * scale, : ww * scale], (ww, hh), interpolation=cv2.INTER_AREA)
+
+
+@dataclass(frozen=True)
+class RegisteredScan(StackScan):
+    """A :class:`StackScan` seen in frame 1's grid: frame i's content moved back by
+    ``shifts_px[i]`` (INTERFACES.md §2: content at (u, v) in frame 1 sits at
+    (u, v) + shift in frame i). Crops are resampled bilinearly on demand; ``gray`` stays the
+    frames as decoded."""
+
+    shifts_px: np.ndarray | None = None
+
+    def crop_stack(self, box: tuple[int, int, int, int]) -> np.ndarray:
+        u0, v0, u1, v1 = box
+        out = np.empty((self.n_frames, v1 - v0, u1 - u0), dtype=self.gray.dtype)
+        for i in range(self.n_frames):
+            out[i] = self._warp(self.gray[i], self.shifts_px[i], (u0, v0), (u1 - u0, v1 - v0))
+        return out
+
+    def crop_linear(self, frame: int, box: tuple[int, int, int, int]) -> np.ndarray:
+        u0, v0, u1, v1 = box
+        return self.to_linear(self._warp(self.gray[frame], self.shifts_px[frame], (u0, v0),
+                                         (u1 - u0, v1 - v0)))
+
+    @staticmethod
+    def _warp(img: np.ndarray, shift, origin, size) -> np.ndarray:
+        m = np.float32([[1, 0, origin[0] + shift[0]], [0, 1, origin[1] + shift[1]]])
+        return cv2.warpAffine(img, m, size, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                              borderMode=cv2.BORDER_REPLICATE)
+
+
+def registered_view(scan: StackScan, shifts_px: np.ndarray) -> RegisteredScan:
+    """The stack as if registered to frame 1 by ``shifts_px`` (N, 2) full-resolution pixels:
+    the reduced stack is resampled now, full-resolution crops when asked for. Used to find
+    the spheres in a drifting stack, whose median and max would smear every rim."""
+    s = np.asarray(shifts_px, np.float64).reshape(-1, 2)
+    h, w = scan.reduced.shape[1:]
+    reduced = np.stack([RegisteredScan._warp(f, s[i] / scan.scale, (0, 0), (w, h))
+                        for i, f in enumerate(scan.reduced)])
+    return RegisteredScan(scan.size_px, scan.scale, reduced, scan.gray, scan.encoding,
+                          scan.full_scale, scan.offset_px, s)

@@ -300,3 +300,59 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
 def renumber(spheres: list[Sphere]) -> list[Sphere]:
     """Ids 1..K in the given order."""
     return [replace(s, id=i + 1) for i, s in enumerate(spheres)]
+
+
+def find_spheres(scan: StackScan, *, kind: str = "black") -> list[Sphere]:
+    """Detect and refine every sphere, numbered left to right (top half first)."""
+    found = detect_spheres(scan)
+    spheres = [refine_sphere(scan, c, r, sphere_id=k + 1, kind=kind)
+               for k, (c, r, _s) in enumerate(found)]
+    h = scan.size_px[1]
+    spheres.sort(key=lambda s: (s.center_px[1] > h / 2, s.center_px[0]))
+    return renumber(spheres)
+
+
+def _rounder(new: Sphere, old: Sphere, gain: float) -> bool:
+    return np.isfinite(new.fit_rms_px) and new.fit_rms_px < gain * old.fit_rms_px
+
+
+def refind_registered(scan: StackScan, spheres: list[Sphere], shifts_px: np.ndarray, *,
+                      kind: str = "black", gain: float = 0.8) -> tuple[list[Sphere], int]:
+    """Find the spheres again on the stack registered to frame 1 by ``shifts_px`` (N, 2).
+
+    On a drifting stack the rims smear in the median and max by the drift, and the fit
+    shrinks to the disc that every frame covers. A sphere found again replaces the one
+    found before (nearest centre, within its radius) only where its rim fits markedly
+    better (RMS below ``gain`` × the old one): a wrong drift must not move a good sphere.
+    Returns the spheres (same ids) and how many were replaced.
+    """
+    from calibration.scan import registered_view
+
+    view = registered_view(scan, shifts_px)
+    again = [refine_sphere(view, c, r, kind=kind) for c, r, _s in detect_spheres(view)]
+    out, replaced = [], 0
+    for old in spheres:
+        near = [s for s in again if np.hypot(s.center_px[0] - old.center_px[0],
+                                             s.center_px[1] - old.center_px[1]) < old.radius_px]
+        new = min(near, key=lambda s: s.fit_rms_px) if near else None
+        if new is not None and _rounder(new, old, gain):
+            out.append(replace(new, id=old.id))
+            replaced += 1
+        else:
+            out.append(old)
+    return out, replaced
+
+
+def refit_spheres(scan: StackScan, spheres: list[Sphere], shifts_px: np.ndarray, *,
+                  gain: float = 0.8) -> list[Sphere]:
+    """Refine the rims again on the stack registered by better shifts (same ids); a refit
+    is kept where its rim RMS drops below ``gain`` × the old one."""
+    from calibration.scan import registered_view
+
+    view = registered_view(scan, shifts_px)
+    out = []
+    for s in spheres:
+        new = refine_sphere(view, s.center_px, s.radius_px, sphere_id=s.id, kind=s.kind,
+                            source=s.source)
+        out.append(new if _rounder(new, s, gain) else s)
+    return out

@@ -66,3 +66,27 @@ def test_rejected_candidates_are_reported(tmp_path_factory, tmp_path):
                         r["center_px"][1] - ts["center_px"][1]) > ts["radius_px"]
     vet = [s for s in doc["steps"] if s["name"] == "vet_spheres"]
     assert vet and vet[0]["done"]
+
+
+def test_spheres_found_on_a_drifting_stack(tmp_path_factory):
+    """20 px drifts smear the rims in the stack's median and max (the fit shrank to the disc
+    every frame covers: r 57.9 for 75 px spheres at 1024 px, 18 frames without light); the
+    spheres are found again on the stack registered by the measured drift. Measured (384 px,
+    two 56 px spheres): centres 0.1 px, radii 0.1 px from the truth, a light in every frame."""
+    folder = scene(tmp_path_factory, size_px=(384, 384), lights="49", spheres=2,
+                   sphere_diameter_px=56.0, mm_per_px=0.2667, drift_px=20)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    assert any(st.name == "find_spheres_registered" for st in res.steps)
+    assert len(res.spheres) == 2
+    for s in res.spheres:
+        ts = true_sphere(t, s.center_px)
+        dc = np.hypot(s.center_px[0] - ts["center_px"][0], s.center_px[1] - ts["center_px"][1])
+        print(f"sphere {s.id}: centre {dc:.3f} px, radius {s.radius_px - ts['radius_px']:+.3f} px")
+        assert dc <= 0.3 and abs(s.radius_px - ts["radius_px"]) <= 0.3
+    ref = np.array(t["spheres"][0]["directions"])
+    err = angle_deg(res.lights.directions, ref)
+    print(f"drift 20 px, automatic spheres: light error mean {np.nanmean(err):.3f}°, "
+          f"max {np.nanmax(err):.3f}°")
+    assert np.isfinite(err).all()
+    assert err.mean() <= 0.5 and err.max() <= 2.0

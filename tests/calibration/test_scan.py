@@ -1,0 +1,56 @@
+"""The registered view of a stack scan: frames seen in frame 1's grid (INTERFACES.md §2)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from calibration.scan import registered_view, scan_frames
+
+
+def _textured(h: int, w: int, seed: int = 0) -> np.ndarray:
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    base = cv2.GaussianBlur(rng.random((h, w)).astype(np.float32), (0, 0), 3.0)
+    base = 0.1 + 0.8 * (base - base.min()) / (base.max() - base.min())
+    return base
+
+
+def _shifted(img: np.ndarray, du: float, dv: float) -> np.ndarray:
+    """Content at (u, v) of ``img`` moved to (u + du, v + dv)."""
+    import cv2
+
+    m = np.float32([[1, 0, du], [0, 1, dv]])
+    return cv2.warpAffine(img, m, img.shape[::-1], flags=cv2.INTER_CUBIC,
+                          borderMode=cv2.BORDER_REFLECT)
+
+
+def test_registered_view_undoes_the_drift():
+    h, w = 240, 320
+    base = _textured(h, w)
+    shifts = np.array([[0.0, 0.0], [7.25, -3.5], [-12.75, 9.0], [0.4, 0.6]])
+    native = [np.rint(np.clip(_shifted(base, du, dv), 0, 1) * 65535).astype(np.uint16)
+              for du, dv in shifts]
+    scan = scan_frames(lambda i: native[i], len(native), encoding="linear")
+    view = registered_view(scan, shifts)
+    box = (40, 40, 280, 200)
+    crops = view.crop_stack(box).astype(np.float64) / 65535
+    ref = base[40:200, 40:280]
+    err = np.abs(crops - ref[None])[:, 2:-2, 2:-2]
+    # bilinear resampling of a 3 px-blurred texture: errors of a few 1e-3 at most
+    assert err.max() <= 0.01 and err.mean() <= 0.002
+    one = view.crop_linear(2, box)
+    assert np.allclose(one, crops[2], atol=1e-6)
+    # the reduced stack is registered too: every frame close to the first
+    red = view.reduced
+    d = np.abs(red[1:] - red[:1])[:, 10:-10, 10:-10]
+    assert d.mean() <= 0.003
+
+
+def test_zero_shifts_give_the_stack_as_decoded():
+    base = _textured(64, 80, seed=1)
+    native = [np.rint(base * 255).astype(np.uint8)] * 3
+    scan = scan_frames(lambda i: native[i], 3, encoding="srgb")
+    view = registered_view(scan, np.zeros((3, 2)))
+    box = (5, 6, 70, 50)
+    assert np.array_equal(view.crop_stack(box), scan.crop_stack(box))
