@@ -100,11 +100,16 @@ def test_marble_automatic_agreement_and_report(marble, tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=False, reason="target 1.0°, measured 1.36° (max 2.49°); with "
-                   "the .relight circle our highlights give 0.30°, so the gap is the circle: "
-                   "the marble's rim is a soft ramp ~12-16 px wide (full size) in the stack "
-                   "median; our fit takes its steepest point (the middle of the blur), the "
-                   "user's 3 clicks sit on its outer end (radius +5 px, centre 3.8 px off, "
-                   "coinciding on the left side only)")
+                   "the .relight circle our highlights give 0.30° (they lie 0.11 px median "
+                   "from Relight's), so the gap is the circle, (1248.4, 868.2) r 320.9 against "
+                   "Relight's (1251.8, 870.8) r 325.3 from 3 clicks. The glass marble's rim is "
+                   "a Fresnel ramp ~12-16 px wide against the bright paper (it mirrors the "
+                   "background at grazing); Relight's clicks lie 0.5, 5.0 and 2.7 px outside "
+                   "our steepest rim edge at their angles (upper left, right, lower left): one "
+                   "on the edge, two on the ramp's outer end. A per-ray Fresnel-ramp edge model "
+                   "gives r 323-324 but a centre within 0.5 px of ours (1.03-1.19°), a knee "
+                   "model 0.86-1.1° depending on the statistic: no rim rule reproduces all "
+                   "three clicks")
 def test_marble_automatic_within_one_degree(marble):
     res = calibrate(marble, CalibrationOptions(align="off"))
     ref = _relight_dirs(marble)
