@@ -182,13 +182,17 @@ class RegisteredScan(StackScan):
                               borderMode=cv2.BORDER_REPLICATE)
 
 
-def registered_view(scan: StackScan, shifts_px: np.ndarray) -> RegisteredScan:
+def registered_view(scan: StackScan, shifts_px: np.ndarray, *,
+                    with_reduced: bool = True) -> RegisteredScan:
     """The stack as if registered to frame 1 by ``shifts_px`` (N, 2) full-resolution pixels:
-    the reduced stack is resampled now, full-resolution crops when asked for. Used to find
-    the spheres in a drifting stack, whose median and max would smear every rim."""
+    the reduced stack is resampled now (or, with ``with_reduced=False``, left as decoded for
+    callers that only cut full-resolution crops), full-resolution crops when asked for. Used
+    to find the spheres in a drifting stack, whose median and max would smear every rim."""
     s = np.asarray(shifts_px, np.float64).reshape(-1, 2)
-    h, w = scan.reduced.shape[1:]
-    reduced = np.stack([RegisteredScan._warp(f, s[i] / scan.scale, (0, 0), (w, h))
-                        for i, f in enumerate(scan.reduced)])
+    reduced = scan.reduced
+    if with_reduced:
+        h, w = scan.reduced.shape[1:]
+        reduced = np.stack([RegisteredScan._warp(f, s[i] / scan.scale, (0, 0), (w, h))
+                            for i, f in enumerate(scan.reduced)])
     return RegisteredScan(scan.size_px, scan.scale, reduced, scan.gray, scan.encoding,
                           scan.full_scale, scan.offset_px, s)

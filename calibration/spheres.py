@@ -316,27 +316,53 @@ def _rounder(new: Sphere, old: Sphere, gain: float) -> bool:
     return np.isfinite(new.fit_rms_px) and new.fit_rms_px < gain * old.fit_rms_px
 
 
+def _search_registered(scan: StackScan, shifts_px: np.ndarray, old: Sphere
+                       ) -> tuple[tuple[float, float], float]:
+    """Strongest circular edge near ``old`` in the reduced stack registered by the shifts
+    (only a crop around the sphere is resampled): full-resolution centre and radius."""
+    from calibration.scan import RegisteredScan
+
+    s = float(scan.scale)
+    n = scan.reduced.shape[0]
+    c = (np.asarray(old.center_px, np.float64) - scan.offset_px) / s
+    r = old.radius_px / s
+    # the smeared fit may have shrunk by up to about the largest drift
+    drift = float(np.abs(shifts_px).max()) / s
+    r_hi = max(1.5 * r, r + 1.5 * drift)
+    m = int(np.ceil(1.2 * r_hi + 0.5 * drift)) + 3
+    u0, v0 = int(c[0]) - m, int(c[1]) - m  # may reach past the frame: edges replicated
+    crop = np.stack([RegisteredScan._warp(scan.reduced[i], shifts_px[i] / s, (u0, v0),
+                                          (2 * m, 2 * m)) for i in range(n)])
+    mx, med = crop.max(axis=0), stack_median(crop)
+    eps = 0.01 * max(float(np.percentile(mx, 99.5)), 1e-4)
+    maps = [_radial_grad_maps(np.log(mx + eps)), _radial_grad_maps(np.log(med + eps))]
+    centre, radius, _score = _search_circle(maps, c - (u0, v0), 0.3 * r + 0.5 * drift,
+                                            max(0.75 * r, 3.0), r_hi, crop.shape[1:])
+    full = scan.to_full(centre + (u0, v0))
+    return (float(full[0]), float(full[1])), float(radius * s)
+
+
 def refind_registered(scan: StackScan, spheres: list[Sphere], shifts_px: np.ndarray, *,
                       kind: str = "black", gain: float = 0.8) -> tuple[list[Sphere], int]:
     """Find the spheres again on the stack registered to frame 1 by ``shifts_px`` (N, 2).
 
     On a drifting stack the rims smear in the median and max by the drift, and the fit
-    shrinks to the disc that every frame covers. A sphere found again replaces the one
-    found before (nearest centre, within its radius) only where its rim fits markedly
-    better (RMS below ``gain`` × the old one): a wrong drift must not move a good sphere.
-    Returns the spheres (same ids) and how many were replaced.
+    shrinks to the disc that every frame covers. Around each sphere the circle is searched
+    again (radius from 0.75× up to the drift's worth larger) and refined on the registered stack; it replaces the one found
+    before only where its rim fits markedly better (RMS below ``gain`` × the old one): a
+    wrong drift must not move a good sphere. Returns the spheres (same ids) and how many
+    were replaced.
     """
     from calibration.scan import registered_view
 
-    view = registered_view(scan, shifts_px)
-    again = [refine_sphere(view, c, r, kind=kind) for c, r, _s in detect_spheres(view)]
+    shifts_px = np.asarray(shifts_px, np.float64).reshape(-1, 2)
+    view = registered_view(scan, shifts_px, with_reduced=False)
     out, replaced = [], 0
     for old in spheres:
-        near = [s for s in again if np.hypot(s.center_px[0] - old.center_px[0],
-                                             s.center_px[1] - old.center_px[1]) < old.radius_px]
-        new = min(near, key=lambda s: s.fit_rms_px) if near else None
-        if new is not None and _rounder(new, old, gain):
-            out.append(replace(new, id=old.id))
+        rough = _search_registered(scan, shifts_px, old)
+        new = refine_sphere(view, rough[0], rough[1], sphere_id=old.id, kind=kind)
+        if _rounder(new, old, gain):
+            out.append(new)
             replaced += 1
         else:
             out.append(old)
@@ -349,7 +375,7 @@ def refit_spheres(scan: StackScan, spheres: list[Sphere], shifts_px: np.ndarray,
     is kept where its rim RMS drops below ``gain`` × the old one."""
     from calibration.scan import registered_view
 
-    view = registered_view(scan, shifts_px)
+    view = registered_view(scan, shifts_px, with_reduced=False)
     out = []
     for s in spheres:
         new = refine_sphere(view, s.center_px, s.radius_px, sphere_id=s.id, kind=s.kind,

@@ -71,8 +71,10 @@ def test_rejected_candidates_are_reported(tmp_path_factory, tmp_path):
 def test_spheres_found_on_a_drifting_stack(tmp_path_factory):
     """20 px drifts smear the rims in the stack's median and max (the fit shrank to the disc
     every frame covers: r 57.9 for 75 px spheres at 1024 px, 18 frames without light); the
-    spheres are found again on the stack registered by the measured drift. Measured (384 px,
-    two 56 px spheres): centres 0.1 px, radii 0.1 px from the truth, a light in every frame."""
+    spheres are searched again around each on the stack registered by the measured drift.
+    Measured (384 px, two 56 px spheres): centres 0.03 / 0.17 px, radii 0.02 px from the
+    truth, a light in every frame, light error mean 0.42°, max 0.87°; at 1024 px (75 px
+    spheres) centres 0.02 px, light error mean 0.11°, max 0.24°."""
     folder = scene(tmp_path_factory, size_px=(384, 384), lights="49", spheres=2,
                    sphere_diameter_px=56.0, mm_per_px=0.2667, drift_px=20)
     t = truth(folder)
