@@ -4,10 +4,18 @@ Frames lit from different directions do not look alike, and on a relief every sh
 feature appears displaced toward or away from the light by an amount that depends on the
 light: a shift measured between two differently lit frames is biased (≈ 0.1–1 px on the
 simulated relief at grazing light). Given the lights, the stack itself predicts how each
-frame should look: a per-pixel PTM fitted to the other frames (leave-one-out, closed form
-through the hat matrix) and evaluated at that frame's light. The frame is then matched to
-its prediction, which has the same lighting, so the bias goes. Iterate: re-align the crops,
-re-fit, re-match.
+frame should look: a per-pixel Lambertian fit ``ρn · l`` (photometric stereo) to the other
+frames (leave-one-out, closed form through the hat matrix) evaluated at that frame's light.
+The frame is then matched to its prediction, which has the same lighting, so the bias goes.
+Iterate: re-align the crops, re-fit, re-match.
+
+Why a 3-term model and not a PTM (measured on the 384 px simulated stone with 20 px drifts,
+tests/calibration/test_align.py): a frame drift that varies linearly with the light's
+``(lu, lv)`` changes each pixel by ``d(l)·∇(ρn)·l``, which is quadratic in ``l`` — inside the
+PTM's span, so a leave-one-out PTM cannot see that collective mode and the iteration drifts
+along it (max error 0.159 px, and 0.13 px even when the other frames are perfectly aligned).
+The Lambertian model leaves it out of its span: max 0.022 px, mean 0.009 px. Larger bases
+(9 and 16 terms) were worse still (0.27 / 0.65 px).
 """
 
 from __future__ import annotations
@@ -17,14 +25,22 @@ import numpy as np
 
 from calibration._drift_signal import shift_back
 
+# pixels whose leave-one-out residual (relative to their level) exceeds this multiple of the
+# median over the window are not used for matching: specular metal and gold, clipped
+# highlights (simulated multi-material stationary stack: 1.40 px without, 0.08 px with)
+_PREDICTABLE_FACTOR = 1.5
+
 
 def robust_lk_shift(pred: np.ndarray, img: np.ndarray, window: np.ndarray, *,
-                    iterations: int = 6) -> tuple[float, float]:
+                    iterations: int = 1) -> tuple[float, float]:
     """Shift of ``img``'s content against ``pred`` (same lighting), robust to outliers.
 
     Gauss–Newton on ``img(p + d) ≈ g·pred(p) + c`` (linearised as
     ``g·pred + c + g·∇pred·d``) with Cauchy weights on the residual, so cast shadows,
-    highlights and anything else the prediction misses fade out.
+    highlights and anything else the prediction misses fade out. ``iterations`` > 1
+    resamples ``img`` (band-limited) at the running estimate between steps; the drift
+    refinement re-aligns its crops between calls anyway and uses one (same errors as six
+    on the simulated stone, at a sixth of the resampling).
 
     Returns
     -------
@@ -37,7 +53,7 @@ def robust_lk_shift(pred: np.ndarray, img: np.ndarray, window: np.ndarray, *,
     du = dv = 0.0
     ww = w0
     for it in range(iterations):
-        y = shift_back(img, du, dv).ravel()
+        y = (img if du == 0.0 and dv == 0.0 else shift_back(img, du, dv)).ravel()
         for _k in range(2 if it == 0 else 1):
             aw = a * ww[:, None]
             m = (aw.T @ a).astype(np.float64)
@@ -58,43 +74,48 @@ def robust_lk_shift(pred: np.ndarray, img: np.ndarray, window: np.ndarray, *,
     return du, dv
 
 
-def _ptm_basis(directions: np.ndarray) -> np.ndarray:
-    d = np.asarray(directions, np.float64)
-    lu, lv = d[:, 0], d[:, 1]
-    return np.column_stack([lu * lu, lv * lv, lu * lv, lu, lv, np.ones(len(d))])
+def _lambert_basis(directions: np.ndarray) -> np.ndarray:
+    """(N, 3) float64: ``(lu, lv, lz)`` per frame (the per-pixel model is ``ρn · l``)."""
+    return np.asarray(directions, np.float64)[:, :3].copy()
 
 
 def _aligned(crop: np.ndarray, shift: np.ndarray, margin: int, size: tuple[int, int]
              ) -> np.ndarray:
-    """The window of ``crop`` that shows frame 1's region, for a frame drifted by ``shift``."""
-    m = np.float32([[1, 0, margin + shift[0]], [0, 1, margin + shift[1]]])
-    return cv2.warpAffine(crop, m, size, flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP,
-                          borderMode=cv2.BORDER_REFLECT101)
+    """The window of ``crop`` that shows frame 1's region, for a frame drifted by ``shift``
+    (band-limited resampling, :func:`calibration._drift_signal.shift_back`)."""
+    w, h = size
+    x, y = margin + float(shift[0]), margin + float(shift[1])
+    iu, iv = int(np.floor(x)), int(np.floor(y))
+    iu = int(np.clip(iu, 0, crop.shape[1] - w - 1))
+    iv = int(np.clip(iv, 0, crop.shape[0] - h - 1))
+    p = max(0, min(8, iu, iv, crop.shape[1] - iu - w - 1, crop.shape[0] - iv - h - 1))
+    sub = crop[iv - p:iv + h + p + 1, iu - p:iu + w + p + 1]
+    return shift_back(sub, x - iu, y - iv)[p:p + h, p:p + w]
 
 
 def _loo_predictions(stack: np.ndarray, basis: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """Leave-one-out per-pixel weighted PTM predictions, (N, P) float64.
+    """Leave-one-out per-pixel weighted least-squares predictions, (N, P) float64.
 
     ``weights`` (N, P) are 0 for samples left out of every fit (cast shadow, clipping).
     """
     n, p = stack.shape
     k = basis.shape[1]
-    outer = basis[:, :, None] * basis[:, None, :]  # (N, K, K)
-    g = np.einsum("np,nkl->pkl", weights, outer) + 1e-9 * np.eye(k)[None]
-    h = np.einsum("np,nk->pk", weights * stack, basis)
+    outer = (basis[:, :, None] * basis[:, None, :]).reshape(n, k * k)  # (N, K²)
+    g = (weights.T @ outer).reshape(p, k, k) + 1e-9 * np.eye(k)[None]
+    h = (weights * stack).T @ basis  # (P, K)
     ginv = np.linalg.inv(g)
-    coef = np.einsum("pkl,pl->pk", ginv, h)
-    fitted = coef @ basis.T  # (P, N)
-    lev = np.einsum("nk,pkl,nl->np", basis, ginv, basis) * weights  # (N, P)
-    lev = np.clip(lev, 0.0, 0.95)
-    return (fitted.T - lev * stack) / (1.0 - lev)
+    coef = np.matmul(ginv, h[:, :, None])[:, :, 0]
+    fitted = basis @ coef.T  # (N, P)
+    lev = (outer @ ginv.reshape(p, k * k).T) * weights  # (N, P)
+    np.clip(lev, 0.0, 0.95, out=lev)
+    return (fitted - lev * stack) / (1.0 - lev)
 
 
 def _lit_weights(flat: np.ndarray, size: tuple[int, int], shadow_fraction: float,
                  mask: np.ndarray | None, erode_px: int) -> np.ndarray:
     """(N, P) 0/1 weights: lit (above ``shadow_fraction`` of the pixel's median, below
     clipping), inside ``mask``, and at least ``erode_px`` from any unlit pixel (a cast
-    shadow's edge moves with the light and no PTM predicts it)."""
+    shadow's edge moves with the light and no model predicts it)."""
     w, h = size
     med = np.median(flat, axis=0)
     top = float(np.percentile(flat, 99.9))
@@ -108,9 +129,23 @@ def _lit_weights(flat: np.ndarray, size: tuple[int, int], shadow_fraction: float
     return lit.astype(np.float64)
 
 
+def _predictable(flat: np.ndarray, pred: np.ndarray, lit: np.ndarray, k: int,
+                 mask: np.ndarray | None) -> np.ndarray:
+    """(P,) float32 0/1: pixels the model predicts well enough to match on — enough lit
+    frames for the fit, and a leave-one-out residual (sum of |residual| over the sum of
+    the level, lit frames) within ``_PREDICTABLE_FACTOR`` × the window's median."""
+    enough = lit.sum(axis=0) >= 2 * k + 2
+    ratio = (np.abs(flat - pred) * lit).sum(axis=0) / ((flat * lit).sum(axis=0) + 1e-12)
+    sel = enough if mask is None else enough & np.asarray(mask, bool).ravel()
+    if not sel.any():
+        return enough.astype(np.float32)
+    return (enough & (ratio <= _PREDICTABLE_FACTOR * float(np.median(ratio[sel])))
+            ).astype(np.float32)
+
+
 def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions: np.ndarray,
                       *, margin: int, size: tuple[int, int], iterations: int = 8,
-                      blur_px: float = 0.5, shadow_fraction: float = 0.3,
+                      blur_px: float = 0.0, shadow_fraction: float = 0.3,
                       mask: np.ndarray | None = None, erode_px: int = 0
                       ) -> tuple[np.ndarray, np.ndarray]:
     """Refined drifts (N, 2) relative to frame 1, and each frame's last correction (N,) px.
@@ -118,7 +153,7 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     Parameters
     ----------
     crops : list of (h + 2m, w + 2m) float32
-        Luminance crops of each frame around the working region (margin ``m``).
+        Luminance crops of each frame around the working region (margin ``m``), linear.
     shifts_px : (N, 2)
         Starting drifts (within about a pixel).
     directions : (N, 3)
@@ -126,26 +161,26 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     margin : int
     size : (w, h) of the working region.
     blur_px : float
-        Gaussian blur of the crops before fitting (px). Measured on the simulated stone
-        (tests/calibration/test_align.py): 0.5 px gives max errors 0.13 px (20 px drifts) and
-        0.14 px (stationary); 1.0 px 0.17 / 0.16; 2.0 px 0.40; 0 px 0.10 / 0.25 (noise
-        then dominates the low-elevation frames). A 9- or 16-term basis instead of the 6-term
-        PTM was worse (0.27 / 0.65 px: the leave-one-out fit overfits).
+        Gaussian blur of the crops before fitting (px). 0 is best with the Lambertian model
+        and band-limited resampling (384 px stone, 20 px drifts: max 0.022 px; 0.5 px blur
+        0.029 px). (With the earlier PTM and cubic resampling 0.5 px had helped.)
     shadow_fraction : float
         Samples darker than this fraction of the pixel's median are left out of the fits
-        (cast shadows); 0.5 was worse (0.21–0.23 px). A local fit (other frames weighted
-        by a 35° Gaussian of their light's angle) was much worse (0.6–0.75 px).
+        (cast and attached shadows, where ``ρn · l`` is clipped at 0).
     mask : (h, w) bool, optional
         Pixels of the working region (frame 1's grid) to use; False ones (e.g. the
-        reflective spheres, whose moving highlights no PTM predicts) are left out of the
+        reflective spheres, whose moving highlights no model predicts) are left out of the
         fits and of the matching.
     erode_px : int
         Also leave out pixels this close to an unlit one (cast-shadow edges); 0 = off.
+
+    Pixels the model does not predict (specular materials; see :func:`_predictable`) are
+    left out of the matching, recomputed each iteration.
     """
     n = len(crops)
     s = np.asarray(shifts_px, np.float64).copy()
     start = s.copy()
-    b = _ptm_basis(directions)
+    b = _lambert_basis(directions)
     w, h = size
     win = cv2.createHanningWindow((w, h), cv2.CV_32F)
     blurred = [cv2.GaussianBlur(c, (0, 0), blur_px) if blur_px > 0 else c for c in crops]
@@ -155,12 +190,12 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         flat = stack.reshape(n, -1).astype(np.float64)
         lit = _lit_weights(flat, (w, h), shadow_fraction, mask, erode_px)
         pred_all = _loo_predictions(flat, b, lit)
+        good = _predictable(flat, pred_all, lit, b.shape[1], mask)
         corr = np.zeros((n, 2))
         for i in range(n):
             pred = pred_all[i].reshape(h, w).astype(np.float32)
-            wi = win * lit[i].reshape(h, w).astype(np.float32)
-            du, dv = robust_lk_shift(pred, stack[i], wi)
-            corr[i] = (du, dv)
+            wi = win * (lit[i].astype(np.float32) * good).reshape(h, w)
+            corr[i] = robust_lk_shift(pred, stack[i], wi)
         s += corr
         s -= s[0]
         # a frame the model cannot predict (strong specular, clipping) may run off: keep the
@@ -183,7 +218,7 @@ def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     unreliable frames can be several px wrong; the Gauss–Newton refinement only converges
     from within ~1–2 px).
 
-    Each frame's leave-one-out PTM prediction (its own lighting, frame 1's grid) is located
+    Each frame's leave-one-out prediction (its own lighting, frame 1's grid) is located
     in the frame's crop by normalised cross-correlation over the whole margin (sub-pixel by
     a parabola through the peak). A frame's start is replaced when the match scores at
     least ``min_score`` and lies more than ``jump_px`` from the start.
@@ -196,7 +231,7 @@ def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     """
     n = len(crops)
     s = np.asarray(shifts_px, np.float64).copy()
-    b = _ptm_basis(directions)
+    b = _lambert_basis(directions)
     w, h = size
     blurred = [cv2.GaussianBlur(c, (0, 0), blur_px) for c in crops]
     stack = np.stack([_aligned(c, s[i], margin, (w, h)) for i, c in enumerate(blurred)])

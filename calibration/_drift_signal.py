@@ -6,6 +6,7 @@ from functools import lru_cache
 
 import cv2
 import numpy as np
+import scipy.fft
 
 _EPS_FRACTION = 0.02  # offset of the local-mean normalisation, fraction of the median luminance
 _CLIP_PERCENTILE = 90.0  # gradient magnitudes above this percentile are clipped (shadow rims)
@@ -87,12 +88,40 @@ def phase_shift(a: np.ndarray, b: np.ndarray, window: np.ndarray) -> tuple[float
     return float(dx), float(dy), float(resp)
 
 
-def shift_back(img: np.ndarray, du: float, dv: float) -> np.ndarray:
-    """Resample ``img`` so that its content at ``(u + du, v + dv)`` moves to ``(u, v)``."""
-    m = np.float32([[1, 0, du], [0, 1, dv]])
-    return cv2.warpAffine(img, m, (img.shape[1], img.shape[0]),
-                          flags=cv2.INTER_LANCZOS4 | cv2.WARP_INVERSE_MAP,
-                          borderMode=cv2.BORDER_REFLECT101)
+def shift_back(img: np.ndarray, du: float, dv: float, *, pad_px: int = 16) -> np.ndarray:
+    """Resample ``img`` so that its content at ``(u + du, v + dv)`` moves to ``(u, v)``.
+
+    An exact band-limited shift (a phase ramp on the FFT of the image, edges reflected over
+    ``pad_px`` so that the periodic wrap does not ring into it). OpenCV's ``warpAffine``
+    rounds sub-pixel positions to 1/32 px and its cubic and Lanczos kernels smooth by an
+    amount that depends on the fractional shift, which biases a sub-pixel match: on the
+    simulated stone (tests/calibration/test_align.py) a frame matched to the prediction of
+    perfectly aligned others was off by up to 0.116 px with cubic resampling, 0.097 px with
+    this one.
+
+    Parameters
+    ----------
+    img : (H, W) float32
+    du, dv : float
+        Shift, px (any size; the content beyond the edges is the reflection).
+
+    Returns
+    -------
+    (H, W) float32
+    """
+    a = np.asarray(img, np.float32)
+    h, w = a.shape
+    hh = cv2.getOptimalDFTSize(h + 2 * pad_px)
+    ww = cv2.getOptimalDFTSize(w + 2 * pad_px)
+    b = cv2.copyMakeBorder(a, pad_px, hh - h - pad_px, pad_px, ww - w - pad_px,
+                           cv2.BORDER_REFLECT101)
+    f = scipy.fft.rfft2(b)
+    ramp_v = np.exp(1j * 2 * np.pi * np.fft.fftfreq(hh) * dv).astype(np.complex64)
+    ramp_u = np.exp(1j * 2 * np.pi * np.fft.rfftfreq(ww) * du).astype(np.complex64)
+    f *= ramp_v[:, None]
+    f *= ramp_u[None, :]
+    out = scipy.fft.irfft2(f, s=(hh, ww))
+    return np.ascontiguousarray(out[pad_px:pad_px + h, pad_px:pad_px + w], dtype=np.float32)
 
 
 @lru_cache(maxsize=8)

@@ -127,33 +127,27 @@ def _measure(sc, frames, *, lights):
 
 @pytest.mark.slow
 def test_simulated_stationary_stone_not_registered_with_lights():
-    """With the lights, each frame is matched to its leave-one-out PTM prediction (measured
-    max |drift| 0.156 px on a stack that did not move): below the 0.25 px dead band."""
+    """With the lights, each frame is matched to its leave-one-out Lambertian prediction
+    (measured max |drift| 0.015 px on a stack that did not move; 0.156 px with the PTM
+    prediction): far below the 0.25 px dead band."""
     sc, frames = _simulated(0)
     res = _measure(sc, frames, lights=True)
     mag = np.linalg.norm(res.shifts_px, axis=1)
     print(f"stationary, with lights: largest measured drift {mag.max():.3f} px")
+    assert mag.max() <= 0.1
     assert not plan_registration(res.shifts_px).applied
 
 
 @pytest.mark.slow
-def test_simulated_drift_20px_with_lights_within_0p15px():
-    """Measured: max 0.129 px, mean 0.041 px (per component) for drifts up to 20 px."""
+def test_simulated_drift_20px_with_lights_within_0p1px():
+    """Drifts up to 20 px recovered within 0.1 px (issue 11). Measured: max 0.025 px, mean
+    0.008 px per component (the PTM prediction this replaced: 0.129 / 0.041 px)."""
     sc, frames = _simulated(20)
     res = _measure(sc, frames, lights=True)
     err = np.abs(res.shifts_px - sc.drift_px)
     print(f"drift 20 px, with lights: error max {err.max():.3f} px, mean {err.mean():.3f} px")
-    assert err.max() <= 0.15 and err.mean() <= 0.05
+    assert err.max() <= 0.1 and err.mean() <= 0.03
     assert plan_registration(res.shifts_px).applied
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured max 0.129 px with lights (0.1 px asked): the "
-                   "PTM prediction misses cast shadows and part of the relief's shading")
-def test_simulated_drift_20px_within_0p1px():
-    sc, frames = _simulated(20)
-    err = np.abs(_measure(sc, frames, lights=True).shifts_px - sc.drift_px)
-    assert err.max() <= 0.1
 
 
 @pytest.mark.slow
@@ -165,11 +159,17 @@ def test_simulated_stationary_not_registered_without_lights():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="material multi (metal, gold): specular frames the "
-                   "PTM cannot predict; measured up to 0.52 px on a stationary stack")
 def test_simulated_multi_material_stationary_not_registered():
+    """Material multi (stone, ceramic, metal, wood, gold, plaster regions): the specular
+    metal and gold pixels, which no Lambertian prediction matches, are left out of the
+    matching by their leave-one-out residual. Measured: largest |drift| 0.036 px (was 0.52 px
+    with the PTM prediction and every pixel)."""
     sc, frames = _simulated(0, "multi")
-    assert not plan_registration(_measure(sc, frames, lights=True).shifts_px).applied
+    res = _measure(sc, frames, lights=True)
+    mag = np.linalg.norm(res.shifts_px, axis=1)
+    print(f"multi stationary, with lights: largest measured drift {mag.max():.3f} px")
+    assert mag.max() <= 0.1
+    assert not plan_registration(res.shifts_px).applied
 
 
 def _calibration_decision(drift_px):
@@ -240,25 +240,41 @@ def _entry(folder):
 
 def test_entry_20px_drift_refined_under_calibrated_lights(_drift_scenes):
     """The entry point refines the drift under its own calibrated lights (spheres masked
-    out of the window, far-off starts re-seeded by matching the prediction) and registers.
-    Measured (256 px window, 6 iterations): error max 0.159 px, mean 0.050 px per
-    component; lights mean 0.37°."""
+    out of the window, far-off starts re-seeded by matching the prediction) and registers:
+    shifts within 0.1 px for drifts up to 20 px (issue 11). Measured (256 px window, 6
+    iterations, leave-one-out Lambertian predictions, band-limited resampling): error max
+    0.023 px, mean 0.009 px per component (the PTM prediction with cubic resampling: 0.159
+    / 0.050 px)."""
     res, true, _lights = _entry(_drift_scenes(20))
     a = res.alignment
     assert a["applied"] and a["model"] == "translation", a["reason"]
     got = np.array([[-w[0][2], -w[1][2]] for w in a["warps"]])
     err = np.abs(got - true)
     print(f"entry, 20 px: error max {err.max():.3f} px, mean {err.mean():.3f} px")
-    assert err.max() <= 0.2 and err.mean() <= 0.06
+    assert err.max() <= 0.1 and err.mean() <= 0.03
     assert any(st.name == "refine_drift" and st.done for st in res.steps)
 
 
 def test_entry_stationary_not_registered(_drift_scenes):
     """True drift 0. The graph reads up to 1.47 px (its light-dependent bias); the spheres'
     rims confirm none of it, so nothing is registered and the refinement is not needed.
-    (Run regardless, the refinement read at most 0.214 px per component here.)"""
-    res, true, _lights = _entry(_drift_scenes(0))
+    Run regardless from the graph's reading, under the calibrated lights, the refinement
+    reads at most 0.016 px here (0.214 px with the PTM prediction)."""
+    from calibration.drift_use import refine_with_lights
+    from calibration.entry import _frame_source
+    from calibration.scan import scan_frames
+    from rtiacq.core.inputs import find_input
+
+    folder = _drift_scenes(0)
+    res, true, _lights = _entry(folder)
     assert np.abs(true).max() <= 0.1
-    mag = np.hypot(*np.asarray(res.alignment["measured_drift_px"]).T)
+    graph = np.asarray(res.alignment["measured_drift_px"])
+    mag = np.hypot(*graph.T)
     print(f"entry, stationary: largest measured drift {mag.max():.3f} px, not registered")
     assert not res.alignment["applied"], res.alignment["reason"]
+    names, _paths, reader, enc = _frame_source(find_input(folder))
+    scan = scan_frames(reader, len(names), encoding=enc, names=names)
+    refined = refine_with_lights(scan, res.spheres, graph, res.lights.directions)
+    worst = float(np.hypot(*refined.T).max())
+    print(f"entry, stationary, refined anyway: largest {worst:.3f} px")
+    assert worst <= 0.1
