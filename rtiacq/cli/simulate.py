@@ -47,6 +47,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--vignetting", action="store_true", help="cos^4 lens vignetting")
     p.add_argument("--shadows", action=argparse.BooleanOptionalAction, default=True,
                    help="cast shadows of the relief (default on)")
+    p.add_argument("--sphere-reflections", action=argparse.BooleanOptionalAction,
+                   default=False, help="the spheres mirror the lit base plane, brightest at "
+                                       "the rim, as real glossy spheres do (default off: a "
+                                       "stress test of the rim fit)")
     p.add_argument("--drift", type=float, default=0.0, metavar="PX",
                    help="shift each frame after the first by up to PX px")
     p.add_argument("--white", default="none", help="patches, strip or none (default)")
@@ -90,7 +94,8 @@ def config_from_args(args: argparse.Namespace):
                       format=args.format, focal_mm=args.perspective, sensor_mm=args.sensor_mm,
                       led_mm=args.led_mm, led_spread_pct=args.led_spread, psf_px=args.psf,
                       ambient=args.ambient, mm_per_px=args.mm_per_px, relief_mm=args.relief_mm,
-                      seed=args.seed, shadows=args.shadows)
+                      seed=args.seed, shadows=args.shadows,
+                      sphere_reflections=args.sphere_reflections)
     validate(cfg)
     return cfg
 

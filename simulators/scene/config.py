@@ -34,7 +34,9 @@ class SceneConfig:
     near_radius : dome radius in field widths for near lights; None = directional lights;
         ``"dome"`` = near lights at the geometry file's own LED positions (mm).
     noise, vignetting, shadows : switches (``shadows``: cast shadows of the relief and, with
-        ``sphere_shadows``, of the spheres).
+        ``sphere_shadows``, of the spheres). ``sphere_reflections``: the spheres mirror the
+        lit base plane (Fresnel-weighted, brightest at the rim) as real glossy spheres do;
+        off by default (a stress test: the rim's steepest edge moves inside the silhouette).
     drift_px : maximum frame drift in px (0 = none).
     white : ``"none"``, ``"patches"`` (edge midpoints) or ``"strip"`` (bottom edge).
     format : ``"jpg"`` (8-bit sRGB), ``"png16"`` or ``"tiff16"`` (16-bit linear).
@@ -79,6 +81,7 @@ class SceneConfig:
     seed: int = 0
     shadows: bool = True
     sphere_shadows: bool = True
+    sphere_reflections: bool = False
     psf_scene: bool = False
     full_well_e: float = 20000.0
     read_noise_e: float = 8.0

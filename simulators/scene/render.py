@@ -259,9 +259,13 @@ def _composite_spheres(scene: Scene, i: int, img: np.ndarray, lit: np.ndarray) -
     """Paint the sphere bodies into ``img`` (in place) and their attached shadow into ``lit``;
     the highlights come after the drift (:func:`_add_highlights`)."""
     cfg = scene.config
+    plane = img.copy() if cfg.sphere_reflections and scene.spheres else None
     for s in scene.spheres:
         u0, v0, u1, v1 = s.box
         body, _ = spheres.shade_body(s, scene.leds, i, cfg.ambient)
+        if plane is not None:
+            body += spheres.reflect_plane(s, plane, size_px=scene.size_px,
+                                          mm_per_px=cfg.mm_per_px)
         cov = s.coverage
         if cfg.psf_px > 0:
             body = cv2.GaussianBlur(body, (0, 0), cfg.psf_px, borderType=cv2.BORDER_CONSTANT)

@@ -12,10 +12,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from scipy.special import erf
 
-from rtiacq.core.geometry import uv_to_xy
+from rtiacq.core.geometry import uv_to_xy, xy_to_uv
 from simulators.scene.lights import Leds, light_at
 from simulators.scene.materials import LIBRARY, Material
 
@@ -239,3 +240,40 @@ def shade_body(sph: SphereGeom, leds: Leds, i: int, ambient: float
     diff = (k * np.maximum(ndl, 0))[..., None] * leds.rgb[i].astype(np.float32)
     body = (diff + np.float32(ambient)) * mat.diffuse_rgb.astype(np.float32)
     return body * sph.coverage[..., None], lit
+
+
+def reflect_plane(sph: SphereGeom, plane: np.ndarray, *, size_px: tuple[int, int],
+                  mm_per_px: float) -> np.ndarray:
+    """The base plane mirrored by the sphere (orthographic view), premultiplied by coverage.
+
+    A view ray reflected at normal n leaves along ``r = 2 n_z n − v``; where it points down
+    (n_z < 1/√2, the outer ring) it meets the plane z = 0, whose radiance is read from
+    ``plane`` (the frame before the spheres are painted, bilinear, edges replicated), and
+    weighted by Schlick's Fresnel term, which tends to 1 at the rim. Rays that point up see
+    the dark dome (the LEDs are the highlights, rendered apart).
+
+    Returns
+    -------
+    (h, w, 3) float32 linear radiance over the sphere's crop.
+    """
+    n = sph.normals.astype(np.float64)
+    length = np.linalg.norm(n, axis=-1, keepdims=True)
+    n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+    nz = n[..., 2]
+    down = ((2.0 * nz * nz - 1.0) < -1e-6) & (length[..., 0] > 0)
+    out = np.zeros(n.shape[:2] + (3,), np.float32)
+    if not down.any():
+        return out
+    nd = n[down]
+    r = 2.0 * nd[:, 2:3] * nd
+    r[:, 2] -= 1.0
+    p = sph.points_mm[down].astype(np.float64)
+    t = -p[:, 2] / r[:, 2]
+    hx, hy = p[:, 0] + t * r[:, 0], p[:, 1] + t * r[:, 1]
+    hu, hv = xy_to_uv(hx, hy, size_px, mm_per_px=mm_per_px)
+    rad = np.stack([cv2.remap(plane[..., c], hu.astype(np.float32)[:, None],
+                              hv.astype(np.float32)[:, None], cv2.INTER_LINEAR,
+                              borderMode=cv2.BORDER_REPLICATE)[:, 0] for c in range(3)], -1)
+    f = _schlick(sph.material.f0_rgb, nd[:, 2])
+    out[down] = (f * rad).astype(np.float32)
+    return out * sph.coverage[..., None]

@@ -112,6 +112,7 @@ def truth_doc(scene: Scene, names: list[str]) -> dict:
         "relief_mm": cfg.relief_mm,
         "ambient": cfg.ambient,
         "shadows": bool(cfg.shadows),
+        "sphere_reflections": bool(cfg.sphere_reflections),
         "grids": {"scene": "normals, albedo, depth, materials and shadow masks: frame 1's "
                   "pixel grid", "highlights_px": "each frame's own pixel grid (mirror point "
                   "plus drift)", "lightfield": "camera grid on the base plane z = 0",

@@ -92,3 +92,26 @@ def test_spheres_found_on_a_drifting_stack(tmp_path_factory):
           f"max {np.nanmax(err):.3f}°")
     assert np.isfinite(err).all()
     assert err.mean() <= 0.5 and err.max() <= 2.0
+
+
+def test_rim_reflections_stress(tmp_path_factory):
+    """Stress test: the spheres mirror the lit plane, brightest at the rim (Fresnel), as real
+    glossy spheres do. The rim's steepest edge in the median then sits inside the silhouette.
+    Measured (512 px, two 100 px spheres, 49 lights): centres within 0.01 px, radius
+    −0.44 px (−0.44 px on 150 px spheres too: a fixed few-pixel ramp, not a scale error),
+    light error mean 0.58°, max 1.07° (without reflections: radius +0.04 px, 0.13° / 0.22°).
+    The acceptance figures (0.3° mean) are for the default scene, without reflections."""
+    folder = scene(tmp_path_factory, size_px=(512, 512), lights="49", spheres=2,
+                   sphere_diameter_px=100, sphere_reflections=True)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions(align="off"))
+    assert len(res.spheres) == 2
+    for s in res.spheres:
+        ts = true_sphere(t, s.center_px)
+        dc = np.hypot(s.center_px[0] - ts["center_px"][0], s.center_px[1] - ts["center_px"][1])
+        dr = s.radius_px - ts["radius_px"]
+        print(f"rim reflections: centre {dc:.3f} px, radius {dr:+.3f} px")
+        assert dc <= 0.1 and -0.6 <= dr <= 0.1
+    err = angle_deg(res.lights.directions, np.array(t["spheres"][0]["directions"]))
+    print(f"rim reflections: light error mean {err.mean():.3f}°, max {err.max():.3f}°")
+    assert err.mean() <= 0.8 and err.max() <= 1.5

@@ -131,3 +131,45 @@ def test_mirror_point_obeys_the_mirror_law(cu, cv, r, az, el, radius):
     else:
         np.testing.assert_allclose(ldir, d[0], atol=1e-12)
     assert np.hypot(u - cu, v - cv) <= r * np.sqrt(0.5) + 1e-9  # h within 45° of the view
+
+
+def test_sphere_reflections_mirror_the_plane_with_schlick_fresnel():
+    """Over a uniform plane of radiance L, a sphere pixel reflects F(n_z)·L where its
+    reflected view ray points down (n_z < 1/√2), nothing where it sees the dark dome."""
+    from simulators.scene.spheres import _schlick, reflect_plane
+
+    cfg = SceneConfig(size_px=(320, 320), spheres=1, sphere_diameter_px=100, noise=False,
+                      sphere_reflections=True)
+    scene = build_scene(cfg)
+    s = scene.spheres[0]
+    plane = np.full((320, 320, 3), 0.3, np.float32)
+    got = reflect_plane(s, plane, size_px=scene.size_px, mm_per_px=cfg.mm_per_px)
+    n = s.normals.astype(np.float64)
+    nz = n[..., 2] / np.maximum(np.linalg.norm(n, axis=-1), 1e-12)
+    full = s.coverage >= 0.999
+    down = full & (nz < np.sqrt(0.5) - 1e-3)
+    up = full & (nz > np.sqrt(0.5) + 1e-3)
+    want = _schlick(s.material.f0_rgb, nz[down]) * 0.3
+    assert np.allclose(got[down], want, rtol=1e-4, atol=1e-7)
+    assert np.all(got[up] == 0)
+    # near the rim the sphere mirrors almost all of the plane (Fresnel → 1)
+    rim = full & (nz < 0.15)
+    assert rim.any() and got[rim].min() >= 0.3 * 0.45
+
+
+def test_sphere_reflections_off_leave_the_frame_unchanged():
+    """The switch only adds the mirrored plane: off (the default), frames are as before."""
+    cfg = SceneConfig(size_px=(192, 192), spheres=1, sphere_diameter_px=60, noise=False)
+    assert cfg.sphere_reflections is False
+    off = render_frame(build_scene(cfg), 3)
+    from dataclasses import replace
+
+    on = render_frame(build_scene(replace(cfg, sphere_reflections=True)), 3)
+    diff = np.abs(on - off).max(axis=2)
+    assert diff.max() > 1e-3          # the rim shows the plane
+    scene = build_scene(cfg)
+    s = scene.spheres[0]
+    u0, v0, u1, v1 = s.box
+    outside = np.ones(diff.shape, bool)
+    outside[v0:v1, u0:u1] = False
+    assert diff[outside].max() == 0   # nothing changes away from the sphere
