@@ -30,6 +30,10 @@ from calibration._drift_signal import shift_back
 # highlights (simulated multi-material stationary stack: 1.40 px without, 0.08 px with)
 _PREDICTABLE_FACTOR = 1.5
 
+# a frame whose usable window weight is below this share of the full window (a grazing light
+# that leaves the region in shadow) is not matched: it keeps its starting drift
+_MIN_WINDOW_SHARE = 0.02
+
 
 def robust_lk_shift(pred: np.ndarray, img: np.ndarray, window: np.ndarray, *,
                     iterations: int = 1) -> tuple[float, float]:
@@ -195,6 +199,8 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         for i in range(n):
             pred = pred_all[i].reshape(h, w).astype(np.float32)
             wi = win * (lit[i].astype(np.float32) * good).reshape(h, w)
+            if float(wi.sum()) < _MIN_WINDOW_SHARE * float(win.sum()):
+                continue  # (nearly) nothing lit and predictable: this frame keeps its start
             corr[i] = robust_lk_shift(pred, stack[i], wi)
         s += corr
         s -= s[0]
