@@ -36,12 +36,17 @@ _MIN_WINDOW_SHARE = 0.02
 
 
 def robust_lk_shift(pred: np.ndarray, img: np.ndarray, window: np.ndarray, *,
-                    iterations: int = 1) -> tuple[float, float]:
+                    iterations: int = 1, scale: np.ndarray | None = None
+                    ) -> tuple[float, float]:
     """Shift of ``img``'s content against ``pred`` (same lighting), robust to outliers.
 
     Gauss–Newton on ``img(p + d) ≈ g·pred(p) + c`` (linearised as
     ``g·pred + c + g·∇pred·d``) with Cauchy weights on the residual, so cast shadows,
-    highlights and anything else the prediction misses fade out. ``iterations`` > 1
+    highlights and anything else the prediction misses fade out. With ``scale`` (H, W), each
+    pixel's typical residual, the residual is measured in those units and the Cauchy width
+    is at most 3 of them: a frame that the prediction misses over much of the window (a
+    glossy material at the mirror direction) keeps only the pixels it does match.
+    ``iterations`` > 1
     resamples ``img`` (band-limited) at the running estimate between steps; the drift
     refinement re-aligns its crops between calls anyway and uses one (same errors as six
     on the simulated stone, at a sixth of the resampling).
@@ -54,6 +59,7 @@ def robust_lk_shift(pred: np.ndarray, img: np.ndarray, window: np.ndarray, *,
     gy = cv2.Sobel(pred, cv2.CV_32F, 0, 1, ksize=3, scale=0.125).ravel()
     a = np.stack([pred.ravel(), np.ones(pred.size, np.float32), gx, gy], axis=1)
     w0 = window.ravel().astype(np.float32)
+    unit = np.float32(1.0) if scale is None else scale.ravel().astype(np.float32)
     du = dv = 0.0
     ww = w0
     for it in range(iterations):
@@ -63,8 +69,10 @@ def robust_lk_shift(pred: np.ndarray, img: np.ndarray, window: np.ndarray, *,
             m = (aw.T @ a).astype(np.float64)
             sol = np.linalg.solve(m + 1e-12 * np.trace(m) * np.eye(4),
                                   (aw.T @ y).astype(np.float64))
-            r = y - a @ sol.astype(np.float32)
+            r = (y - a @ sol.astype(np.float32)) / unit
             sig = 1.4826 * float(np.median(np.abs(r[::7]))) + 1e-12
+            if scale is not None:
+                sig = min(sig, 1.4826)
             ww = w0 / (1.0 + (r / np.float32(2.0 * sig)) ** 2)
         g = sol[0]
         if not g > 0:
@@ -147,12 +155,39 @@ def _predictable(flat: np.ndarray, pred: np.ndarray, lit: np.ndarray, k: int,
             ).astype(np.float32)
 
 
+def _residual_scale(flat: np.ndarray, pred: np.ndarray, lit: np.ndarray, good: np.ndarray,
+                    size: tuple[int, int]) -> np.ndarray:
+    """(h, w) float32: each pixel's median |leave-one-out residual| over its lit frames, at
+    least half the median of that over the predictable pixels (noise floor)."""
+    ar = np.where(lit > 0, np.abs(flat - pred), np.inf)
+    ar.sort(axis=0)
+    cnt = (lit > 0).sum(axis=0)
+    mid = np.take_along_axis(ar, np.maximum(cnt - 1, 0)[None] // 2, axis=0)[0]
+    mid[cnt == 0] = 1.0
+    sel = (good > 0) & np.isfinite(mid)
+    floor = 0.5 * float(np.median(mid[sel])) if sel.any() else 1e-6
+    return np.maximum(mid, max(floor, 1e-9)).reshape(size[1], size[0]).astype(np.float32)
+
+
+def _match(pred: np.ndarray, img: np.ndarray, weight: np.ndarray) -> float:
+    """Weighted normalised cross-correlation of two (P,) arrays (1 = same up to gain)."""
+    sw = float(weight.sum())
+    if sw <= 0:
+        return 0.0
+    a = img - float(weight @ img) / sw
+    b = pred - float(weight @ pred) / sw
+    den = float(np.sqrt((weight @ (a * a)) * (weight @ (b * b))))
+    return float(weight @ (a * b)) / den if den > 0 else 0.0
+
+
 def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions: np.ndarray,
                       *, margin: int, size: tuple[int, int], iterations: int = 8,
                       blur_px: float = 0.0, shadow_fraction: float = 0.3,
-                      mask: np.ndarray | None = None, erode_px: int = 0
-                      ) -> tuple[np.ndarray, np.ndarray]:
-    """Refined drifts (N, 2) relative to frame 1, and each frame's last correction (N,) px.
+                      mask: np.ndarray | None = None, erode_px: int = 0,
+                      min_median_match: float = 0.0
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Refined drifts relative to frame 1, each frame's last correction, and how well each
+    frame matches its prediction.
 
     Parameters
     ----------
@@ -177,9 +212,22 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         fits and of the matching.
     erode_px : int
         Also leave out pixels this close to an unlit one (cast-shadow edges); 0 = off.
+    min_median_match : float
+        Stop after the first iteration when the median match is below this (the model does
+        not describe the scene, e.g. a metal coin: median 0.54; simulated scenes ≥ 0.99).
 
     Pixels the model does not predict (specular materials; see :func:`_predictable`) are
     left out of the matching, recomputed each iteration.
+
+    Returns
+    -------
+    shifts : (N, 2) float64
+    last : (N,) float64
+        Length of each frame's last correction (px).
+    match : (N,) float64
+        Normalised cross-correlation of each frame with its prediction over the pixels
+        matched, at the last iteration (simulated stone and multi-material scenes:
+        0.96–1.0; a frame off by 0.5 px after refinement: 0.90).
     """
     n = len(crops)
     s = np.asarray(shifts_px, np.float64).copy()
@@ -189,19 +237,22 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     win = cv2.createHanningWindow((w, h), cv2.CV_32F)
     blurred = [cv2.GaussianBlur(c, (0, 0), blur_px) if blur_px > 0 else c for c in crops]
     last = np.zeros(n)
-    for _ in range(iterations):
+    match = np.zeros(n)
+    for it in range(iterations):
         stack = np.stack([_aligned(c, s[i], margin, (w, h)) for i, c in enumerate(blurred)])
         flat = stack.reshape(n, -1).astype(np.float64)
         lit = _lit_weights(flat, (w, h), shadow_fraction, mask, erode_px)
         pred_all = _loo_predictions(flat, b, lit)
         good = _predictable(flat, pred_all, lit, b.shape[1], mask)
+        scale = _residual_scale(flat, pred_all, lit, good, (w, h))
         corr = np.zeros((n, 2))
         for i in range(n):
             pred = pred_all[i].reshape(h, w).astype(np.float32)
             wi = win * (lit[i].astype(np.float32) * good).reshape(h, w)
-            if float(wi.sum()) < _MIN_WINDOW_SHARE * float(win.sum()):
-                continue  # (nearly) nothing lit and predictable: this frame keeps its start
-            corr[i] = robust_lk_shift(pred, stack[i], wi)
+            match[i] = _match(pred_all[i], flat[i], wi.ravel().astype(np.float64))
+            corr[i] = robust_lk_shift(pred, stack[i], wi, scale=scale)
+        if it == 0 and float(np.median(match)) < min_median_match:
+            return s - s[0], np.full(n, np.nan), match
         s += corr
         s -= s[0]
         # a frame the model cannot predict (strong specular, clipping) may run off: keep the
@@ -213,7 +264,7 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         last[off] = 0.0
         if last.max() < 2e-3:
             break
-    return s, last
+    return s, last, match
 
 
 def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions: np.ndarray,

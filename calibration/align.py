@@ -17,16 +17,16 @@ at its 90th percentile (see :func:`gradient_image`). A pairwise shift is phase c
 of the whole working crops (any shift up to the margin), then a fit of the slope of the
 cross-power spectrum's phase (exact for a sub-pixel shift: no resampling, no interpolation
 bias). With light directions, :meth:`DriftEstimator.solve` can also refine the result
-against each frame's leave-one-out PTM prediction (``calibration._drift_model``).
+against each frame's leave-one-out Lambertian prediction (``calibration._drift_model``).
 
 Limits (measured, tests/calibration/test_align.py): on a textured relief lit from the 49
 SynthRTI directions the graph alone is within 0.13 px (mean 0.04). On the simulator's
 untextured stone relief the graph alone is biased by up to ~1 px at 10° elevation (a shading
 feature appears displaced toward or away from its light; no pairwise match of differently lit
-images can tell that from a drift); given the lights, the PTM refinement brings it to 0.13 px
-max (mean 0.04) for 20 px drifts and 0.14 px on a stack that did not move. Scenes with strong
-specular materials (the simulator's ``multi``) still measure up to 0.52 px on a stationary
-stack and 1.15 px (the overhead light's frame) with 20 px drifts.
+images can tell that from a drift); given the lights, the refinement against leave-one-out
+Lambertian predictions brings it to 0.026 px max (mean 0.008) for 20 px drifts and 0.015 px
+on a stack that did not move; on the multi-material scene (specular metal and gold regions,
+left out of the matching) 0.05 px with 20 px drifts and 0.033 px stationary.
 
 Streaming: :meth:`DriftEstimator.add` takes each frame as it is decoded and keeps only the
 small working crop of its signal (default a central square of 192 px plus the margin, at full
@@ -216,7 +216,7 @@ class DriftEstimator:
         ----------
         directions : (N, 3) float, optional
             Light direction per frame (nominal or calibrated). With them, the graph's
-            solution is refined against each frame's leave-one-out PTM prediction, which
+            solution is refined against each frame's leave-one-out Lambertian prediction, which
             removes the light-dependent bias of matching differently lit frames.
 
         Returns
@@ -247,8 +247,8 @@ class DriftEstimator:
             conf[0] = 1.0
         if directions is not None and n >= 8:  # the graph only needs to be within ~1 px
             u0, v0, rw, rh = self.region_px
-            shifts, last = refine_with_model(self._lum, shifts, np.asarray(directions),
-                                             margin=self.margin, size=(rw, rh))
+            shifts, last, _match = refine_with_model(self._lum, shifts, np.asarray(directions),
+                                                     margin=self.margin, size=(rw, rh))
             resid = np.maximum(resid * 0, last)
         return DriftResult(shifts, conf, resid, pairs, self.region_px)
 

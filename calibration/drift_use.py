@@ -1,19 +1,24 @@
 """Using the measured drift (calibration.align) in calibration: which shifts to trust.
 
 :func:`drift_report` measures the scene's drift without lights (the graph of pairwise
-matches, biased by up to ~1 px on an untextured relief, several px on a frame the graph
+matches, biased by up to ~1.5 px on an untextured relief, several px on a frame the graph
 calls inconsistent). :func:`verify_shifts` keeps its shifts only when the spheres' rims
 moved by them too (or when over 3 px). Once the highlights give calibrated lights, the entry
-point calls :func:`refine_with_lights`: every frame is matched to its leave-one-out PTM
-prediction under those lights (``calibration._drift_model``) in a working square that avoids
-the spheres (what remains of them is masked out), after re-seeding far-off frames by
-matching the prediction over the whole margin; :func:`decide_refined` then applies the
-dead band on the refined drifts. Measured on 384 px simulated stone scenes (49 lights,
-JPEG; tests/calibration/test_align.py): 20 px drifts → error max 0.159 px, mean 0.050 px;
-stationary → largest 0.214 px, not registered.
+point calls :func:`refine_with_lights` whenever the graph read more than the dead band:
+every frame is matched to its leave-one-out Lambertian prediction under those lights
+(``calibration._drift_model``) in a working square that avoids the spheres (what remains of
+them is masked out), after re-seeding far-off frames by matching the prediction over the
+whole margin; :func:`decide_refined` then applies the dead band on the refined drifts of
+the frames that match their prediction (NCC ≥ 0.95), or leaves the rims' decision when the
+model does not describe the scene. Measured on 384 px simulated scenes (49 lights, JPEG;
+tests/calibration/test_align.py): 20 px drifts → error max 0.027 px, mean 0.010 px (stone);
+drifts up to 0.8 px → registered, error max 0.046 px; stationary → largest 0.024 px (stone),
+0.12 px (multi-material), not registered.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -101,13 +106,14 @@ def verify_shifts(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
 
 
 _REFINE_WINDOW_PX = 256  # side of the refinement's working square (cost ∝ area)
-_REFINE_ITERATIONS = 6
+_REFINE_ITERATIONS = 4  # 384 px stone, 20 px drifts: max 0.027 px (6: 0.023 px, 3: 0.034 px)
 # frames over 2 MP: the refinement's fixed cost is set against decoding; 128 px and 4
 # iterations cost ~0.4× decode on the coin (41 frames of 12 MP)
 _LARGE_FRAME_PX = 2_000_000
 _LARGE_WINDOW_PX, _LARGE_ITERATIONS = 128, 4
 _ERODE_PX = 0  # eroding the lit mask by 2-3 px (cast-shadow edges) measured worse: 0.85-0.95 px
-_MIN_LIT_FRAMES = 8  # the leave-one-out PTM (6 terms) needs a few more frames than terms
+_MIN_LIT_FRAMES = 8  # the leave-one-out fit (3 terms) needs a few more frames than terms
+_MIN_MATCH = 0.95  # a frame's match with its prediction to count (simulated: ≥ 0.96)
 
 
 def _refine_region(scan: StackScan, spheres: list[Sphere], side: int, margin: int
@@ -136,15 +142,40 @@ def _refine_region(scan: StackScan, spheres: list[Sphere], side: int, margin: in
     return best[1]
 
 
+@dataclass(frozen=True)
+class RefinedDrift:
+    """What :func:`refine_with_lights` measured.
+
+    Attributes
+    ----------
+    shifts_px : (N, 2) float64
+        Refined drifts relative to frame 1 (frames without a light keep the start).
+    match : (N,) float64
+        Each frame's normalised cross-correlation with its prediction (NaN without a light).
+    trusted : (N,) bool
+        Frames with a light whose match is at least ``_MIN_MATCH``.
+    credible : bool
+        Whether the model describes the scene: at least half the lit frames trusted.
+    """
+
+    shifts_px: np.ndarray
+    match: np.ndarray
+    trusted: np.ndarray
+    credible: bool
+
+
 def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
                        lights: np.ndarray, *, window_px: int | None = None,
-                       iterations: int | None = None) -> np.ndarray | None:
-    """(N, 2) drifts refined against each frame's leave-one-out PTM prediction under the
+                       iterations: int | None = None) -> RefinedDrift | None:
+    """Drifts refined against each frame's leave-one-out Lambertian prediction under the
     calibrated lights (``calibration._drift_model``), starting from ``shifts``; None when
-    fewer than 8 frames have a light.
+    fewer than 8 frames have a light or the spheres leave no working square.
 
     The working square (``window_px``, linear light, full resolution) avoids the spheres
     and masks out what of them remains in it. Frames without a light keep ``shifts``.
+    When the model does not describe the scene (median match below ``_MIN_MATCH`` after the
+    first iteration, e.g. the metal coin of coin_two_spheres: 0.54) it stops there and the
+    result is not credible.
     """
     from calibration._drift_model import refine_with_model, reseed_with_model
 
@@ -170,42 +201,59 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
                                             size=(rw, rh), mask=keep, erode_px=_ERODE_PX)
         if not replaced:
             break
-    ref, _last = refine_with_model(crops, start, lights[idx], margin=m,
-                                   size=(rw, rh), iterations=iterations, mask=keep,
-                                   erode_px=_ERODE_PX)
+    ref, _last, match_lit = refine_with_model(crops, start, lights[idx], margin=m,
+                                              size=(rw, rh), iterations=iterations, mask=keep,
+                                              erode_px=_ERODE_PX, min_median_match=_MIN_MATCH)
     out[idx] = ref
     out -= out[0]
-    return out
+    match = np.full(len(out), np.nan)
+    match[idx] = match_lit
+    trusted = np.zeros(len(out), bool)
+    trusted[idx] = match_lit >= _MIN_MATCH
+    credible = bool(trusted[idx].mean() >= 0.5)
+    return RefinedDrift(out, match, trusted, credible)
 
 
-def decide_refined(alignment: dict, refined: np.ndarray, graph_used: np.ndarray,
+def decide_refined(alignment: dict, refined: RefinedDrift, graph_used: np.ndarray,
                    threshold_px: float) -> np.ndarray:
     """Registration decided on the drifts refined under the calibrated lights: applied when
-    the graph's check (:func:`verify_shifts`) registered and any frame's refined drift
-    exceeds ``threshold_px`` (then every frame gets its refined shift), else nothing is
-    shifted. Updates ``alignment`` (the graph's measurement kept as ``graph_drift_px``) and
-    returns the (N, 2) shifts to use.
+    a trusted frame's refined drift exceeds ``threshold_px`` (then every frame gets its
+    refined shift), else nothing is shifted. When the refinement is not credible the rims'
+    check (:func:`verify_shifts`, ``graph_used``) stands. Updates ``alignment`` (the graph's
+    measurement kept as ``graph_drift_px``) and returns the (N, 2) shifts to use.
 
-    Why the graph's decision gates it: on stationary stacks with few lights (25) and
-    large spheres whose cast shadows sweep the working square, the refinement alone reads
-    0.3–0.5 px (tests/calibration/test_entry_simulated.py), which would register a stack
-    that did not move; the rim check does not."""
-    mag = np.hypot(refined[:, 0], refined[:, 1])
-    worst = float(mag.max())
-    graph_applied = bool(np.any(np.asarray(graph_used) != 0))
-    apply = graph_applied and worst > threshold_px
-    used = refined.copy() if apply else np.zeros_like(refined)
+    The rims' check no longer gates it: a drift under ~1.5 px is within the graph's own
+    light-dependent bias, which the rims cannot tell from a drift (384 px stone with drifts
+    up to 0.8 px: the rims confirmed none of 45 frames; the refinement recovers them within
+    0.05 px). Measured with the Lambertian prediction, stationary stacks read at most
+    0.016 px (stone) and 0.12 px (multi-material) at the entry point."""
     before = np.asarray(graph_used, np.float64)
+    if not refined.credible:
+        med = float(np.nanmedian(refined.match))
+        alignment.update(reason=alignment["reason"] + (
+            f"; refinement under the calibrated lights not credible (median match "
+            f"{med:.2f} < {_MIN_MATCH:g}: the scene is not Lambertian enough), the rims' "
+            f"check stands"))
+        return before
+    ref = refined.shifts_px
+    mag = np.hypot(ref[:, 0], ref[:, 1])
+    worst = float(mag[refined.trusted].max())
+    n_out = int((~refined.trusted & np.isfinite(refined.match)).sum())
+    graph_applied = bool(np.any(before != 0))
+    apply = worst > threshold_px
+    used = ref.copy() if apply else np.zeros_like(ref)
     change = float(np.abs(used - before).max()) if before.shape == used.shape else 0.0
     alignment.update(
         graph_drift_px=alignment.get("measured_drift_px"),
-        measured_drift_px=refined.round(4).tolist(), applied=bool(apply),
+        measured_drift_px=ref.round(4).tolist(), applied=bool(apply),
         model="translation" if apply else None,
         warps=[[[1.0, 0.0, -du], [0.0, 1.0, -dv]] for du, dv in used] if apply else None,
-        reason=(f"drift refined against leave-one-out PTM predictions under the calibrated "
-                f"lights (spheres masked out): largest {worst:.2f} px "
+        reason=(f"drift refined against leave-one-out Lambertian predictions under the "
+                f"calibrated lights (spheres masked out): largest {worst:.2f} px "
                 f"{'>' if worst > threshold_px else '≤'} threshold {threshold_px:g} px"
-                + ("" if graph_applied else "; not registered: the spheres' rims did not "
-                   "confirm any drift") + f"; highlights mapped again (largest change "
+                + (f" ({n_out} frame(s) matching their prediction poorly not counted)"
+                   if n_out else "")
+                + ("" if graph_applied else "; the spheres' rims had confirmed none of the "
+                   "graph's drifts") + f"; highlights mapped again (largest change "
                 f"{change:.2f} px)"))
     return used

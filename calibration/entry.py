@@ -254,6 +254,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     if drift_job is not None:
         alignment, t_drift = drift_job.result()
         tick()  # the wait for the worker is part of measure_drift, already counted
+        graph_over = alignment["applied"]  # before the rims' check
         shifts = alignment.pop("_shifts")
         graph_raw = alignment.pop("_raw")
         steps.append(Step("measure_drift", True, alignment["reason"], t_drift))
@@ -329,9 +330,10 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     fused = fuse_directions(dirs, unc, sphere_ids=[s.id for s in spheres], usable=usable)
     if drift_job is not None and graph_raw is not None:
         # refine the drift under the calibrated lights, decide again, map the highlights again
-        # (only when the graph's check registered: the refinement decides nothing otherwise)
+        # (whenever the graph read more than the dead band, confirmed by the rims or not: a
+        # drift under ~1.5 px is within the graph's own bias, the refinement decides it)
         refined = (refine_with_lights(scan, spheres, graph_raw, fused.directions)
-                   if np.any(shifts) else None)
+                   if graph_over else None)
         if refined is not None:
             shifts = decide_refined(alignment, refined, shifts, opt.drift_threshold_px)
             if not opt.spheres and np.abs(shifts).max() > _SMEAR_PX:

@@ -241,10 +241,10 @@ def _entry(folder):
 def test_entry_20px_drift_refined_under_calibrated_lights(_drift_scenes):
     """The entry point refines the drift under its own calibrated lights (spheres masked
     out of the window, far-off starts re-seeded by matching the prediction) and registers:
-    shifts within 0.1 px for drifts up to 20 px (issue 11). Measured (256 px window, 6
+    shifts within 0.1 px for drifts up to 20 px (issue 11). Measured (256 px window, 4
     iterations, leave-one-out Lambertian predictions, band-limited resampling): error max
-    0.023 px, mean 0.009 px per component (the PTM prediction with cubic resampling: 0.159
-    / 0.050 px)."""
+    0.027 px, mean 0.010 px per component (6 iterations: 0.023 / 0.009 px; the PTM
+    prediction with cubic resampling: 0.159 / 0.050 px)."""
     res, true, _lights = _entry(_drift_scenes(20))
     a = res.alignment
     assert a["applied"] and a["model"] == "translation", a["reason"]
@@ -256,25 +256,55 @@ def test_entry_20px_drift_refined_under_calibrated_lights(_drift_scenes):
 
 
 def test_entry_stationary_not_registered(_drift_scenes):
-    """True drift 0. The graph reads up to 1.47 px (its light-dependent bias); the spheres'
-    rims confirm none of it, so nothing is registered and the refinement is not needed.
-    Run regardless from the graph's reading, under the calibrated lights, the refinement
-    reads at most 0.016 px here (0.214 px with the PTM prediction)."""
-    from calibration.drift_use import refine_with_lights
-    from calibration.entry import _frame_source
-    from calibration.scan import scan_frames
-    from rtiacq.core.inputs import find_input
-
-    folder = _drift_scenes(0)
-    res, true, _lights = _entry(folder)
+    """True drift 0. The graph reads up to 1.47 px (its light-dependent bias); the
+    refinement under the calibrated lights reads at most 0.024 px (0.214 px with the PTM
+    prediction): nothing is registered."""
+    res, true, _lights = _entry(_drift_scenes(0))
     assert np.abs(true).max() <= 0.1
-    graph = np.asarray(res.alignment["measured_drift_px"])
-    mag = np.hypot(*graph.T)
-    print(f"entry, stationary: largest measured drift {mag.max():.3f} px, not registered")
+    a = res.alignment
+    assert not a["applied"], a["reason"]
+    assert any(st.name == "refine_drift" and st.done for st in res.steps)
+    graph = np.asarray(a["graph_drift_px"])
+    mag = np.hypot(*np.asarray(a["measured_drift_px"]).T)
+    print(f"entry, stationary: graph reads {np.hypot(*graph.T).max():.3f} px, refined "
+          f"{mag.max():.3f} px, not registered")
+    assert mag.max() <= 0.1
+
+
+def test_entry_sub_pixel_drift_registered(_drift_scenes):
+    """True drifts up to 0.8 px (33 frames over 0.5 px): within the graph's own bias, and
+    the spheres' rims confirm none of them; the refinement under the calibrated lights
+    registers them. Measured: error max 0.046 px, mean 0.010 px."""
+    res, true, _lights = _entry(_drift_scenes(0.8))
+    assert np.hypot(*true.T).max() > 0.5
+    a = res.alignment
+    assert a["applied"] and a["model"] == "translation", a["reason"]
+    got = np.array([[-w[0][2], -w[1][2]] for w in a["warps"]])
+    err = np.abs(got - true)
+    print(f"entry, 0.8 px: error max {err.max():.3f} px, mean {err.mean():.3f} px")
+    assert err.max() <= 0.1
+
+
+@pytest.mark.slow
+def test_entry_drift_within_0p1px_not_registered(_drift_scenes):
+    """True drifts up to 0.1 px: measured at most 0.12 px, under the 0.25 px dead band."""
+    res, true, _lights = _entry(_drift_scenes(0.1))
+    assert np.hypot(*true.T).max() <= 0.1
+    mag = np.hypot(*np.asarray(res.alignment["measured_drift_px"]).T)
+    print(f"entry, 0.1 px: largest measured drift {mag.max():.3f} px")
     assert not res.alignment["applied"], res.alignment["reason"]
-    names, _paths, reader, enc = _frame_source(find_input(folder))
-    scan = scan_frames(reader, len(names), encoding=enc, names=names)
-    refined = refine_with_lights(scan, res.spheres, graph, res.lights.directions)
-    worst = float(np.hypot(*refined.T).max())
-    print(f"entry, stationary, refined anyway: largest {worst:.3f} px")
-    assert worst <= 0.1
+
+
+@pytest.mark.slow
+def test_entry_multi_material_stationary_not_registered(tmp_path_factory):
+    """Material multi (specular metal and gold regions in the working square): the
+    refinement reads at most 0.12 px (the frames lit from near the zenith, where the glossy
+    materials mirror the LED): not registered."""
+    from _scenes import scene
+
+    folder = scene(tmp_path_factory, size_px=(384, 384), lights="49", spheres=2,
+                   sphere_diameter_px=56.0, mm_per_px=0.2667, drift_px=0, material="multi")
+    res, true, _lights = _entry(folder)
+    mag = np.hypot(*np.asarray(res.alignment["measured_drift_px"]).T)
+    print(f"entry, multi stationary: largest measured drift {mag.max():.3f} px")
+    assert not res.alignment["applied"], res.alignment["reason"]
