@@ -67,6 +67,8 @@ def robust_lk_shift(pred: np.ndarray, img: np.ndarray, window: np.ndarray, *,
         for _k in range(2 if it == 0 else 1):
             aw = a * ww[:, None]
             m = (aw.T @ a).astype(np.float64)
+            if not np.trace(m) > 0:  # nothing lit and predictable in the window
+                return 0.0, 0.0
             sol = np.linalg.solve(m + 1e-12 * np.trace(m) * np.eye(4),
                                   (aw.T @ y).astype(np.float64))
             r = (y - a @ sol.astype(np.float32)) / unit
@@ -185,7 +187,7 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
                       blur_px: float = 0.0, shadow_fraction: float = 0.3,
                       mask: np.ndarray | None = None, erode_px: int = 0,
                       min_median_match: float = 0.0
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Refined drifts relative to frame 1, each frame's last correction, and how well each
     frame matches its prediction.
 
@@ -228,6 +230,11 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         Normalised cross-correlation of each frame with its prediction over the pixels
         matched, at the last iteration (simulated stone and multi-material scenes:
         0.96–1.0; a frame off by 0.5 px after refinement: 0.90).
+    misfit : (N,) float64
+        Median of each frame's |residual| over the pixels matched, in units of each pixel's
+        typical residual (about 1; up to 1.7 on the simulated stone, 2.6–4 for the frame
+        lit from the zenith on the multi-material scene, where the glossy materials mirror
+        the LED across the whole window).
     """
     n = len(crops)
     s = np.asarray(shifts_px, np.float64).copy()
@@ -238,6 +245,7 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     blurred = [cv2.GaussianBlur(c, (0, 0), blur_px) if blur_px > 0 else c for c in crops]
     last = np.zeros(n)
     match = np.zeros(n)
+    misfit = np.ones(n)
     for it in range(iterations):
         stack = np.stack([_aligned(c, s[i], margin, (w, h)) for i, c in enumerate(blurred)])
         flat = stack.reshape(n, -1).astype(np.float64)
@@ -249,10 +257,14 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         for i in range(n):
             pred = pred_all[i].reshape(h, w).astype(np.float32)
             wi = win * (lit[i].astype(np.float32) * good).reshape(h, w)
-            match[i] = _match(pred_all[i], flat[i], wi.ravel().astype(np.float64))
+            wf = wi.ravel().astype(np.float64)
+            match[i] = _match(pred_all[i], flat[i], wf)
+            on = wf > 0
+            misfit[i] = (float(np.median(np.abs(flat[i, on] - pred_all[i, on])
+                                         / scale.ravel()[on])) if on.any() else np.inf)
             corr[i] = robust_lk_shift(pred, stack[i], wi, scale=scale)
         if it == 0 and float(np.median(match)) < min_median_match:
-            return s - s[0], np.full(n, np.nan), match
+            return s - s[0], np.full(n, np.nan), match, misfit
         s += corr
         s -= s[0]
         # a frame the model cannot predict (strong specular, clipping) may run off: keep the
@@ -264,13 +276,14 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         last[off] = 0.0
         if last.max() < 2e-3:
             break
-    return s, last, match
+    return s, last, match, misfit
 
 
 def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions: np.ndarray,
                       *, margin: int, size: tuple[int, int], mask: np.ndarray | None = None,
                       blur_px: float = 1.0, jump_px: float = 1.0, min_score: float = 0.5,
-                      erode_px: int = 3) -> tuple[np.ndarray, int]:
+                      erode_px: int = 3, half_resolution: bool = False,
+                      min_gain: float = 0.05) -> tuple[np.ndarray, int]:
     """Whole-pixel re-start for frames whose starting drift is far off (the graph's
     unreliable frames can be several px wrong; the Gauss–Newton refinement only converges
     from within ~1–2 px).
@@ -278,7 +291,10 @@ def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     Each frame's leave-one-out prediction (its own lighting, frame 1's grid) is located
     in the frame's crop by normalised cross-correlation over the whole margin (sub-pixel by
     a parabola through the peak). A frame's start is replaced when the match scores at
-    least ``min_score`` and lies more than ``jump_px`` from the start.
+    least ``min_score``, at least ``min_gain`` more than at the start, and lies more than
+    ``jump_px`` from it. ``half_resolution`` does it all on 2× reduced crops (``cv2.pyrDown``, which also stands
+    for the blur): a quarter of the cost, starts within ~0.5 px, which the refinement
+    needs no better.
 
     Returns
     -------
@@ -289,11 +305,19 @@ def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     n = len(crops)
     s = np.asarray(shifts_px, np.float64).copy()
     b = _lambert_basis(directions)
-    w, h = size
-    blurred = [cv2.GaussianBlur(c, (0, 0), blur_px) for c in crops]
-    stack = np.stack([_aligned(c, s[i], margin, (w, h)) for i, c in enumerate(blurred)])
+    f = 2 if half_resolution else 1
+    w, h = size[0] // f, size[1] // f
+    if f == 2:
+        small = [cv2.pyrDown(c) for c in crops]
+        keep_mask = None if mask is None else np.asarray(mask, bool)[::2, ::2][:h, :w]
+    else:
+        small = [cv2.GaussianBlur(c, (0, 0), blur_px) for c in crops]
+        keep_mask = mask
+    # the window's origin in each (reduced) crop; pyrDown's pixel j sits at full-res 2j
+    origin = (margin + s) / f
+    stack = np.stack([_aligned(c, origin[i], 0, (w, h)) for i, c in enumerate(small)])
     flat = stack.reshape(n, -1).astype(np.float64)
-    lit = _lit_weights(flat, (w, h), 0.3, mask, erode_px)
+    lit = _lit_weights(flat, (w, h), 0.3, keep_mask, max(1, erode_px // f))
     pred_all = _loo_predictions(flat, b, lit)
     replaced = 0
     for i in range(1, n):
@@ -301,7 +325,7 @@ def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         if keep.mean() < 0.2:
             continue
         pred = np.where(keep > 0, pred_all[i].reshape(h, w), 0.0).astype(np.float32)
-        score = cv2.matchTemplate(blurred[i], pred, cv2.TM_CCOEFF_NORMED, mask=keep)
+        score = cv2.matchTemplate(small[i], pred, cv2.TM_CCOEFF_NORMED, mask=keep)
         score = np.nan_to_num(score, nan=-1.0, posinf=-1.0, neginf=-1.0)
         _lo, best, _lp, (x, y) = cv2.minMaxLoc(score)
         fx, fy = float(x), float(y)
@@ -313,8 +337,11 @@ def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
             a, c, e = score[y - 1, x], score[y, x], score[y + 1, x]
             den = a - 2 * c + e
             fy += 0.5 * (a - e) / den if den < 0 else 0.0
-        cand = np.array([fx - margin, fy - margin])
-        if best >= min_score and np.hypot(*(cand - s[i])) > jump_px:
+        cand = np.array([f * fx - margin, f * fy - margin])
+        x0 = int(np.clip(round(origin[i, 0]), 0, score.shape[1] - 1))
+        y0 = int(np.clip(round(origin[i, 1]), 0, score.shape[0] - 1))
+        if (best >= min_score and best >= float(score[y0, x0]) + min_gain
+                and np.hypot(*(cand - s[i])) > jump_px):
             s[i] = cand
             replaced += 1
     return s - s[0], replaced

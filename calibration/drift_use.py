@@ -114,6 +114,9 @@ _LARGE_WINDOW_PX, _LARGE_ITERATIONS = 128, 4
 _ERODE_PX = 0  # eroding the lit mask by 2-3 px (cast-shadow edges) measured worse: 0.85-0.95 px
 _MIN_LIT_FRAMES = 8  # the leave-one-out fit (3 terms) needs a few more frames than terms
 _MIN_MATCH = 0.95  # a frame's match with its prediction to count (simulated: ≥ 0.96)
+# ... and its misfit at most this × the median frame's (simulated: stone ≤ 2.0×; the zenith
+# frame of the multi-material scene 2.9–4×, which reads up to 0.27 px on a stationary stack)
+_MAX_MISFIT = 2.5
 
 
 def _refine_region(scan: StackScan, spheres: list[Sphere], side: int, margin: int
@@ -153,7 +156,9 @@ class RefinedDrift:
     match : (N,) float64
         Each frame's normalised cross-correlation with its prediction (NaN without a light).
     trusted : (N,) bool
-        Frames with a light whose match is at least ``_MIN_MATCH``.
+        Frames with a light whose match is at least ``_MIN_MATCH`` and whose misfit (median
+        |residual| in units of each pixel's typical one) is at most ``_MAX_MISFIT`` × the
+        median frame's.
     credible : bool
         Whether the model describes the scene: at least half the lit frames trusted.
     """
@@ -198,18 +203,19 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
     start = out[idx] - out[0]
     for _ in range(2):  # the prediction improves once the far-off frames are re-started
         start, replaced = reseed_with_model(crops, start, lights[idx], margin=m,
-                                            size=(rw, rh), mask=keep, erode_px=_ERODE_PX)
+                                            size=(rw, rh), mask=keep, erode_px=_ERODE_PX,
+                                            half_resolution=True)
         if not replaced:
             break
-    ref, _last, match_lit = refine_with_model(crops, start, lights[idx], margin=m,
-                                              size=(rw, rh), iterations=iterations, mask=keep,
-                                              erode_px=_ERODE_PX, min_median_match=_MIN_MATCH)
+    ref, _last, match_lit, misfit = refine_with_model(
+        crops, start, lights[idx], margin=m, size=(rw, rh), iterations=iterations, mask=keep,
+        erode_px=_ERODE_PX, min_median_match=_MIN_MATCH)
     out[idx] = ref
     out -= out[0]
     match = np.full(len(out), np.nan)
     match[idx] = match_lit
     trusted = np.zeros(len(out), bool)
-    trusted[idx] = match_lit >= _MIN_MATCH
+    trusted[idx] = (match_lit >= _MIN_MATCH) & (misfit <= _MAX_MISFIT * np.median(misfit))
     credible = bool(trusted[idx].mean() >= 0.5)
     return RefinedDrift(out, match, trusted, credible)
 

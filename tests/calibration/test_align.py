@@ -297,9 +297,11 @@ def test_entry_drift_within_0p1px_not_registered(_drift_scenes):
 
 @pytest.mark.slow
 def test_entry_multi_material_stationary_not_registered(tmp_path_factory):
-    """Material multi (specular metal and gold regions in the working square): the
-    refinement reads at most 0.12 px (the frames lit from near the zenith, where the glossy
-    materials mirror the LED): not registered."""
+    """Material multi (specular metal and gold regions in the working square, left out of
+    the matching): the refinement reads up to 0.27 px for the frame lit from the zenith,
+    where the glossy materials mirror the LED across the window; that frame's misfit is
+    2.9× the median frame's, so it is not counted, and the others read at most 0.12 px:
+    not registered."""
     from _scenes import scene
 
     folder = scene(tmp_path_factory, size_px=(384, 384), lights="49", spheres=2,
