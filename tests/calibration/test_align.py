@@ -80,6 +80,24 @@ def test_moving_shading_highlights_drift_up_to_20px():
     assert res.confidence.min() > 0.05
 
 
+@pytest.mark.slow
+def test_moving_shading_highlights_drift_up_to_20px_with_lights():
+    """The same stack refined against each frame's leave-one-out Lambertian prediction
+    under the true lights. Measured: max 0.091 px, mean 0.035 px (graph alone 0.130 /
+    0.042 px); what remains is mostly the Blinn–Phong highlights (exponent 40), which the
+    Lambertian prediction does not have."""
+    rng = np.random.default_rng(7)
+    sc = _scene(seed=3)
+    lights = synthrti_ring_directions()
+    drift = rng.uniform(-14, 14, (len(lights), 2))
+    drift[0] = 0
+    frames = [_render(sc, lt, *d, rng=rng) for lt, d in zip(lights, drift, strict=True)]
+    res = measure_drift(frames, directions=lights)
+    err = np.abs(res.shifts_px - drift)
+    print(f"with lights: drift error max {err.max():.3f} px, mean {err.mean():.3f} px")
+    assert err.max() <= 0.1 and err.mean() <= 0.05
+
+
 def test_stationary_stack_is_not_registered_and_drifted_one_is():
     rng = np.random.default_rng(5)
     sc = _scene(seed=4)
