@@ -13,7 +13,8 @@ Why a 3-term model and not a PTM (measured on the 384 px simulated stone with 20
 tests/calibration/test_align.py): a frame drift that varies linearly with the light's
 ``(lu, lv)`` changes each pixel by ``d(l)·∇(ρn)·l``, which is quadratic in ``l`` — inside the
 PTM's span, so a leave-one-out PTM cannot see that collective mode and the iteration drifts
-along it (max error 0.159 px, and 0.13 px even when the other frames are perfectly aligned).
+along it (max error 0.159 px; 0.116 px even when the other frames are perfectly aligned,
+0.025 px with the Lambertian model).
 The Lambertian model leaves it out of its span: max 0.022 px, mean 0.009 px. Larger bases
 (9 and 16 terms) were worse still (0.27 / 0.65 px).
 """
@@ -27,7 +28,8 @@ from calibration._drift_signal import shift_back
 
 # pixels whose leave-one-out residual (relative to their level) exceeds this multiple of the
 # median over the window are not used for matching: specular metal and gold, clipped
-# highlights (simulated multi-material stationary stack: 1.40 px without, 0.08 px with)
+# highlights (384 px multi-material stationary stack, the entry point's window: up to 1.4 px
+# without, 0.08–0.12 px with)
 _PREDICTABLE_FACTOR = 1.5
 
 # a frame whose usable window weight is below this share of the full window (a grazing light

@@ -107,8 +107,10 @@ def verify_shifts(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
 
 _REFINE_WINDOW_PX = 256  # side of the refinement's working square (cost ∝ area)
 _REFINE_ITERATIONS = 4  # 384 px stone, 20 px drifts: max 0.027 px (6: 0.023 px, 3: 0.034 px)
-# frames over 2 MP: the refinement's fixed cost is set against decoding; 128 px and 4
-# iterations cost ~0.4× decode on the coin (41 frames of 12 MP)
+# frames over 2 MP: the refinement's fixed cost is set against decoding; on the coin (41
+# frames of 12 MP, `python -m rtiacq.bench calibrate`) the step costs 0.73 s against 4.35 s
+# of decoding (calibration 1.72× decode; 2.2 s and 1.97× with the PTM refinement): a metal
+# coin is no Lambertian scene, so it stops after the first iteration (median match 0.54)
 _LARGE_FRAME_PX = 2_000_000
 _LARGE_WINDOW_PX, _LARGE_ITERATIONS = 128, 4
 _ERODE_PX = 0  # eroding the lit mask by 2-3 px (cast-shadow edges) measured worse: 0.85-0.95 px
