@@ -259,6 +259,9 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         for i in range(n):
             pred = pred_all[i].reshape(h, w).astype(np.float32)
             wi = win * (lit[i].astype(np.float32) * good).reshape(h, w)
+            if float(wi.sum()) < _MIN_WINDOW_SHARE * float(win.sum()):
+                match[i], misfit[i] = 0.0, np.inf
+                continue  # (nearly) nothing lit and predictable: this frame keeps its start
             wf = wi.ravel().astype(np.float64)
             match[i] = _match(pred_all[i], flat[i], wf)
             on = wf > 0
