@@ -206,3 +206,17 @@ def test_coin_leave_one_out_hsh3_with_our_lights_at_least_as_good(coin, coin_res
     rows = {r["lights"]: r for r in loo_rows(found, res)}
     print({k: round(v["mean_psnr_db"], 3) for k, v in rows.items()})
     assert rows["rtiacq"]["mean_psnr_db"] >= rows["info.json"]["mean_psnr_db"]
+
+
+@pytest.mark.slow
+def test_marble_default_options_calibrate_every_frame(marble):
+    """With the default options (alignment on) the marble's grazing frames leave the drift
+    window in shadow; such frames are not matched (they crashed the refinement once) and
+    every frame still gets a light. Measured: 40 of 40 lights; the refinement finds the
+    scene not Lambertian enough (median match 0.20) and the rims' decision stands."""
+    res = calibrate(marble, CalibrationOptions())
+    assert len(res.spheres) == 1
+    assert np.isfinite(res.lights.directions).all()
+    assert res.alignment["reason"]
+    ref = _relight_dirs(marble)
+    _report("marble, default options", angle_deg(res.lights.directions, ref), ref)
