@@ -29,7 +29,7 @@ from calibration.near import (
 )
 from calibration.per_sphere import sphere_directions, sphere_highlights
 from calibration.reflection import focal_px_from_mm
-from calibration.scan import StackScan, scan_frames
+from calibration.scan import scan_frames
 from calibration.spheres import (
     Sphere,
     crop_box,
@@ -37,6 +37,7 @@ from calibration.spheres import (
     refind_registered,
     refit_spheres,
     renumber,
+    saturated_everywhere,
 )
 from calibration.vet import drop_rejected, rejection_summary
 from rtiacq.core.errors import CalibrationError
@@ -143,14 +144,6 @@ class _Timer:
         return t
 
 
-def _saturated_everywhere(scan: StackScan, sph: Sphere) -> bool:
-    box = crop_box(sph.center_px, sph.radius_px, scan.size_px, margin=0.7)
-    native = scan.crop_stack(box)
-    sat = native >= 0.98 * scan.full_scale
-    frac = sat.reshape(len(native), -1).mean(axis=1)
-    return bool(np.all(frac >= 0.5))
-
-
 def calibrate(mlic, options: CalibrationOptions | None = None, *, out=None,
               lp=None, space: str = "auto", report: bool = True,
               progress=None) -> CalibrationResult:
@@ -245,7 +238,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
                           f"highlight trails; rims fitted to sub-pixel on full-resolution "
                           f"crops", tick()))
     for s in spheres:
-        if _saturated_everywhere(scan, s):
+        if saturated_everywhere(scan, s):
             raise CalibrationError(
                 f"sphere {s.id} at ({s.center_px[0]:.0f}, {s.center_px[1]:.0f}) is saturated "
                 f"in every frame; nothing to locate", hint="shoot with a shorter exposure")

@@ -227,6 +227,16 @@ def crop_box(center_px, radius_px: float, size_px: tuple[int, int], *,
     return u0, v0, u1, v1
 
 
+def saturated_everywhere(scan: StackScan, sph: Sphere) -> bool:
+    """True when at least half of the sphere's central box is clipped in every frame (no
+    highlight can be located on it)."""
+    box = crop_box(sph.center_px, sph.radius_px, scan.size_px, margin=0.7)
+    native = scan.crop_stack(box)
+    sat = native >= 0.98 * scan.full_scale
+    frac = sat.reshape(len(native), -1).mean(axis=1)
+    return bool(np.all(frac >= 0.5))
+
+
 def _rim_contrast(img: np.ndarray, center, radius: float) -> float:
     """Ratio (≥ 1) of the median levels just outside and just inside a circle."""
     h, w = img.shape
