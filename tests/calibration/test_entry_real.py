@@ -213,10 +213,15 @@ def test_marble_default_options_calibrate_every_frame(marble):
     """With the default options (alignment on) the marble's grazing frames leave the drift
     window in shadow; such frames are not matched (they crashed the refinement once) and
     every frame still gets a light. Measured: 40 of 40 lights; the refinement finds the
-    scene not Lambertian enough (median match 0.20) and the rims' decision stands."""
+    scene not Lambertian enough (median match 0.20) and the rims' decision stands: 12 frames
+    shifted, up to 7.7 px. The stack does drift: registered by those shifts the rim fits with
+    RMS 1.65 px instead of 2.80 px, and the sphere is refitted there. Relight measured every
+    frame against one fixed circle, hence 2.8° mean against its directions (1.36° without
+    the drift correction)."""
     res = calibrate(marble, CalibrationOptions())
     assert len(res.spheres) == 1
     assert np.isfinite(res.lights.directions).all()
-    assert res.alignment["reason"]
+    assert res.alignment["applied"], res.alignment["reason"]
+    assert res.spheres[0].fit_rms_px <= 2.0
     ref = _relight_dirs(marble)
     _report("marble, default options", angle_deg(res.lights.directions, ref), ref)
