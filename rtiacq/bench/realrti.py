@@ -16,13 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
+from rtiacq.bench import shared_data_dir
 from rtiacq.bench._timing import print_table
 
 MODELS = ["ptm", "hsh2", "hsh3", "rbf", "bilinear"]
-
-
-def _default_data() -> Path:
-    return Path(__file__).resolve().parents[2].parent / "shared" / "data"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -31,7 +28,7 @@ def main(argv: list[str] | None = None) -> int:
     from rtiacq.pipeline import open_stack
 
     ap = argparse.ArgumentParser(prog="python -m rtiacq.bench realrti", description=__doc__)
-    ap.add_argument("--data", type=Path, default=_default_data())
+    ap.add_argument("--data", type=Path, default=shared_data_dir())
     ap.add_argument("--frames", type=int, default=8, help="left-out frames per item")
     ap.add_argument("--all", action="store_true", help="leave out every frame")
     ap.add_argument("--models", default=",".join(MODELS))

@@ -19,16 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
+from rtiacq.bench import shared_data_dir
 from rtiacq.bench._timing import print_table
 
 ITEMS = ["Single/Object1/material1", "Multi/Object1/material1", "Multi/Object2/material3",
          "Multi/Object3/material1"]
 MODELS = ["ptm", "lptm", "hsh2", "hsh3", "hsh4", "bilinear", "rbf"]
 SWEEP = [0.15, 0.2, 0.25, 0.3, 0.4, 0.5]
-
-
-def _default_data() -> Path:
-    return Path(__file__).resolve().parents[2].parent / "shared" / "data"
 
 
 def _normals_truth(path: Path) -> np.ndarray:
@@ -99,7 +96,7 @@ def run_item(root: Path, *, sweep: list[float], tmp: Path) -> tuple[list[dict], 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m rtiacq.bench synthrti", description=__doc__)
-    ap.add_argument("--data", type=Path, default=_default_data())
+    ap.add_argument("--data", type=Path, default=shared_data_dir())
     ap.add_argument("--quick", action="store_true", help="one item, no σ sweep")
     args = ap.parse_args(argv)
     base = args.data / "synthrti"
