@@ -42,11 +42,11 @@ def _test_set(folder: Path) -> tuple[np.ndarray, list[np.ndarray]]:
 def psnr_8bit(model, dirs: np.ndarray, photos: list[np.ndarray], *, rbf: str | None = None) -> float:
     """Mean PSNR (dB, peak 1) of 8-bit sRGB renders against the photographs."""
     from rtiacq.evaluate import psnr_db
-    from rtiacq.fit.render import render, to_srgb_display
+    from rtiacq.relight import relight_image
 
     vals = []
     for d, ph in zip(dirs, photos, strict=True):
-        r = np.rint(to_srgb_display(model, render(model, d, rbf=rbf)) * 255.0) / 255.0
+        r = np.rint(relight_image(model, d, rbf=rbf) * 255.0) / 255.0
         vals.append(psnr_db(r, ph))
     return float(np.mean(vals))
 

@@ -71,11 +71,8 @@ def make_frames(folder: Path, width: int, height: int, *, n: int = 49, seed: int
 
 def decode_all(folder: Path) -> float:
     """Seconds to decode every frame of ``folder`` with read_image (sequential)."""
-    from rtiacq.core.imageio import read_image
-    t0 = time.perf_counter()
-    for p in sorted(folder.glob("*.jpg")):
-        read_image(p)
-    return time.perf_counter() - t0
+    from rtiacq.bench.decode import decode_seconds
+    return decode_seconds(sorted(folder.glob("*.jpg")))
 
 
 def open_only(folder: Path) -> float:
