@@ -125,6 +125,7 @@ def fit_pca(stack: Stack, lights: FitLights, *, planes: int, fit_space: str,
     count = 0
     counter = ClipCounter()
     fast = _sampled_rows(stack, lights, fit_space=fit_space, n_samples=n_samples)
+    R32 = None if resample is None else resample.astype(np.float32)
     source = ([(0, fast.shape[1], fast)] if fast is not None else
               prepared_bands(stack, lights, fit_space=fit_space, rows=rows, counter=counter))
     for v0, v1, X in source:
@@ -139,7 +140,7 @@ def fit_pca(stack: Stack, lights: FitLights, *, planes: int, fit_space: str,
         else:
             xs = np.ascontiguousarray(np.moveaxis(X.reshape(n, -1, 3)[:, sel], 1, 0))
             if resample is not None:
-                xs = np.moveaxis((resample.astype(np.float32) @ np.moveaxis(xs, 0, 1)
+                xs = np.moveaxis((R32 @ np.moveaxis(xs, 0, 1)
                                   .reshape(n, -1)).reshape(D, len(sel), 3), 0, 1)
             vec = np.ascontiguousarray(xs).reshape(len(sel), -1)
         if shift is None:
@@ -159,14 +160,15 @@ def fit_pca(stack: Stack, lights: FitLights, *, planes: int, fit_space: str,
     # sign convention: largest-magnitude entry positive (deterministic output)
     E *= np.sign(E[np.arange(planes), np.argmax(np.abs(E), axis=1)])[:, None]
     sink = sink or ArraySink((H, W, planes, 1))
-    E32 = E.astype(np.float32)
-    E2 = np.ascontiguousarray(np.moveaxis(E32.reshape(planes, D, 3), 2, 1)).reshape(3 * planes, D)
-    off = (E @ mu).astype(np.float32)
+    basis = E.reshape(planes, D, 3).astype(np.float32)
+    mean = mu.reshape(D, 3).astype(np.float32)
     scale = native_scale(stack, lights, fit_space) if ops is None and resample is None else None
     if scale is not None:
         coeffs, rms = _project_native(stack, E, mu, scale, sink, H, W, planes)
-        return (coeffs, E.reshape(planes, D, 3).astype(np.float32),
-                mu.reshape(D, 3).astype(np.float32), rms, counter)
+        return coeffs, basis, mean, rms, counter
+    E32 = E.astype(np.float32)
+    E2 = np.ascontiguousarray(np.moveaxis(E32.reshape(planes, D, 3), 2, 1)).reshape(3 * planes, D)
+    off = (E @ mu).astype(np.float32)
     sq, cnt = 0.0, 0
     for v0, v1, X in prepared_bands(stack, lights, fit_space=fit_space, rows=rows):
         h = v1 - v0
@@ -187,6 +189,4 @@ def fit_pca(stack: Stack, lights: FitLights, *, planes: int, fit_space: str,
         r = vec_sub.astype(np.float64) - rec
         sq += float(np.sum(r * r))
         cnt += r.size
-    basis = E.reshape(planes, D, 3).astype(np.float32)
-    mean = mu.reshape(D, 3).astype(np.float32)
     return sink.result(), basis, mean, float(np.sqrt(sq / max(cnt, 1))), counter
