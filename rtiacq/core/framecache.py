@@ -84,16 +84,7 @@ class FrameStore:
         rows = v1 - v0
         if self._buf is None or self._buf.shape[1] < rows:
             self._buf = np.empty((n, rows, w, c), self.dtype)
-        buf = self._buf[:, :rows]
-        row_bytes = w * c * self.dtype.itemsize
-        with open(self.path, "rb", buffering=0) as fh:
-            for i in range(n):
-                fh.seek(self.offset + i * self.frame_bytes + v0 * row_bytes)
-                view = memoryview(self._buf[i]).cast("B")[: rows * row_bytes]
-                got = fh.readinto(view)
-                if got != rows * row_bytes:
-                    raise InputError("frame cache is truncated; rerun", path=self.path)
-        return buf
+        return self._read_rows(v0, self._buf[:, :rows])
 
     def band_frames(self, v0: int, v1: int) -> list[np.ndarray]:
         """Rows v0…v1−1 of each frame as a list of N (v1 − v0, W, 3) native arrays: views of
@@ -102,15 +93,19 @@ class FrameStore:
         if self._frames is not None:
             return [f[v0:v1] for f in self._frames]
         n, h, w, c = self.shape
-        rows = v1 - v0
-        out = np.empty((n, rows, w, c), self.dtype)
-        row_bytes = w * c * self.dtype.itemsize
+        return list(self._read_rows(v0, np.empty((n, v1 - v0, w, c), self.dtype)))
+
+    def _read_rows(self, v0: int, out: np.ndarray) -> np.ndarray:
+        """Fill ``out`` (N, rows, W, 3), each ``out[i]`` C-contiguous, with rows v0… of every
+        frame from the cache file; returns ``out``."""
+        n, rows = out.shape[:2]
+        row_bytes = int(np.prod(out.shape[2:])) * self.dtype.itemsize
         with open(self.path, "rb", buffering=0) as fh:
             for i in range(n):
                 fh.seek(self.offset + i * self.frame_bytes + v0 * row_bytes)
                 if fh.readinto(memoryview(out[i]).cast("B")) != rows * row_bytes:
                     raise InputError("frame cache is truncated; rerun", path=self.path)
-        return list(out)
+        return out
 
     def close(self) -> None:
         self._buf = None
