@@ -134,7 +134,7 @@ def validate(cfg: SceneConfig) -> None:
         raise InputError(f"--material {cfg.material!r} is unknown; use one of "
                          f"{', '.join(MATERIAL_NAMES)} or multi")
     if cfg.near_radius == "dome":
-        if isinstance(cfg.lights, int) or str(cfg.lights).isdigit():
+        if light_count(cfg.lights) is not None:
             raise InputError("near lights at the dome's own positions need a geometry file "
                              "as --lights")
     elif isinstance(cfg.near_radius, str):
