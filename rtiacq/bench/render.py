@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     from simulators.scene.writer import encode_frame
 
     size, lights = (512, "12") if args.quick else (args.size, args.lights)
-    cfg = SceneConfig(size_px=(size, size), lights=lights if lights == "49" else int(lights),
+    cfg = SceneConfig(size_px=(size, size), lights=lights,
                       spheres=args.spheres, sphere_diameter_px=150 * size / 1024,
                       near_radius=args.near, noise=True, shadows=True)
     tb = _Clock()

@@ -84,10 +84,7 @@ def config_from_args(args: argparse.Namespace):
             near = float(near)
         except ValueError:
             raise InputError(f"--near {near!r} is not a radius in field widths (or 'dome')") from None
-    lights = args.lights
-    if isinstance(lights, str) and lights.isdigit():
-        lights = "49" if int(lights) == 49 else int(lights)
-    cfg = SceneConfig(size_px=size, lights=lights, spheres=args.spheres,
+    cfg = SceneConfig(size_px=size, lights=args.lights, spheres=args.spheres,
                       sphere_diameter_px=args.sphere_diameter, sphere_kind=args.sphere_kind,
                       material=args.material, near_radius=near, noise=args.noise,
                       vignetting=args.vignetting, drift_px=args.drift, white=args.white,
