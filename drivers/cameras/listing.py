@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from drivers.cameras.ptp import is_still_image
+from drivers.domes import DRIVERS
+
 
 def list_devices() -> dict:
     """``{"serial_ports": [{url, description}], "usb_cameras": [{id, description}],
@@ -12,24 +15,13 @@ def list_devices() -> dict:
     cams, note = [], ""
     try:
         import usb.core
-        for dev in usb.core.find(find_all=True) or []:
-            if _is_still_image(dev):
-                cams.append({"id": f"usb:{dev.bus}:{dev.address}",
-                             "description": f"{dev.idVendor:04x}:{dev.idProduct:04x}"})
+        for dev in usb.core.find(find_all=True, custom_match=is_still_image):
+            cams.append({"id": f"usb:{dev.bus}:{dev.address}",
+                         "description": f"{dev.idVendor:04x}:{dev.idProduct:04x}"})
     except Exception as exc:  # noqa: BLE001 - no libusb backend is a normal situation
         note = f"USB not scanned ({type(exc).__name__}: {exc})"
-    sims = [f"rtisim://{m}" for m in ("rtiacq", "elexol", "gwu", "nab", "rtipy", "minirti")]
+    sims = [f"rtisim://{m}" for m in DRIVERS]
     sims.append("simulated PTP camera (simulators.ptp)")
     return {"serial_ports": ports, "usb_cameras": cams, "usb_note": note or "none found",
             "simulated": sims}
 
-
-def _is_still_image(dev) -> bool:
-    try:
-        for cfg in dev:
-            for intf in cfg:
-                if intf.bInterfaceClass == 6:
-                    return True
-    except Exception:  # noqa: BLE001
-        return False
-    return False

@@ -68,7 +68,7 @@ class PtpCamera:
         """The first still-image-class device pyusb finds (with ``backend`` when given)."""
         import usb.core
         try:
-            dev = usb.core.find(backend=backend, custom_match=_is_still_image)
+            dev = usb.core.find(backend=backend, custom_match=is_still_image)
         except usb.core.NoBackendError as exc:
             raise DeviceError("no USB backend (libusb) available", device="ptp camera",
                               hint="install libusb, or pass a backend") from exc
@@ -287,11 +287,12 @@ class PtpCamera:
         return [self._download(h, delete=delete) for h in handles]
 
 
-def _is_still_image(dev) -> bool:
+def is_still_image(dev) -> bool:
+    """True when a pyusb device has a still-image-class (6, PTP) interface."""
     try:
         return any(i.bInterfaceClass == 6 for cfg in dev for i in cfg)
     except Exception:  # noqa: BLE001
         return False
 
 
-__all__ = ["CapturedFile", "PtpCamera", "PtpError"]
+__all__ = ["CapturedFile", "PtpCamera", "PtpError", "is_still_image"]
