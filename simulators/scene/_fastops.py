@@ -23,9 +23,3 @@ def scale_channels(rgb: np.ndarray, vec) -> np.ndarray:
     """(H, W, 3) · (3,) in place (``rgb`` must be contiguous float32); returns it."""
     cv2.multiply(rgb, tuple(float(c) for c in vec) + (0.0,), dst=rgb)
     return rgb
-
-
-def flat(rgb: np.ndarray) -> np.ndarray:
-    """A one-channel (H, W·3) view, so that OpenCV applies scalars to every value."""
-    h = rgb.shape[0]
-    return rgb.reshape(h, -1)
