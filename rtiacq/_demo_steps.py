@@ -81,15 +81,23 @@ def fit_normals_step(ctx: Any) -> tuple[str, str]:
     return (f"photometric stereo (robust) -> {out}", _normal_error(ctx, model))
 
 
+def _test_set(ctx: Any) -> tuple[list[str], np.ndarray, list[np.ndarray]]:
+    """The held-out photographs (decoded on first use, then kept for the other models)."""
+    if ctx.test_set is None:
+        from rtiacq.core.imageio import read_float
+        from rtiacq.core.inputs import find_input
+
+        test = find_input(ctx.test_dir)
+        ctx.test_set = ([Path(p).name for p in test.frame_paths], test.directions,
+                        [read_float(p, space="srgb") for p in test.frame_paths])
+    return ctx.test_set
+
+
 def _relight_psnr(ctx: Any, model) -> str:
-    from rtiacq.core.imageio import read_float
-    from rtiacq.core.inputs import find_input
     from rtiacq.evaluate import evaluate_model
 
-    test = find_input(ctx.test_dir)
-    photos = [read_float(p, space="srgb") for p in test.frame_paths]
-    names = [Path(p).name for p in test.frame_paths]
-    ev = evaluate_model(model, photos, test.directions, names, space="srgb")
+    names, directions, photos = _test_set(ctx)
+    ev = evaluate_model(model, photos, directions, names, space="srgb")
     return f"held-out PSNR {ev.mean_psnr_db:.2f} dB, SSIM {ev.mean_ssim:.3f} (20 lights)"
 
 

@@ -37,6 +37,8 @@ class DemoContext:
     truth: dict[str, Any] | None = None
     calibration_dir: Path | None = None
     test_dir: Path | None = None
+    #: the held-out photographs, decoded once: (names, directions (T, 3), sRGB float images)
+    test_set: tuple[list[str], Any, list[Any]] | None = None
     models: dict[str, Path] = field(default_factory=dict)
 
 
