@@ -91,7 +91,6 @@ def surface(cam: Pinhole, relief: heightfield.Relief, height_grid_mm: np.ndarray
         if done:
             break
     # refine on the analytic relief where it is not flat, until the point is on the ray
-    bu, bv = cu + t * (uu - cu), cv + t * (vv - cv)
     act = np.flatnonzero(np.abs(hz) > 0)
     tf, uf, vf = t.ravel(), uu.ravel(), vv.ravel()
     for _ in range(40):
