@@ -289,24 +289,18 @@ def to_float(pixels: np.ndarray, encoding: str, *, space: str = "linear",
     if encoding not in ("srgb", "linear") or space not in ("srgb", "linear"):
         raise ValueError("encoding and space must be 'srgb' or 'linear'")
     conversion = "none" if encoding == space else ("decode" if encoding == "srgb" else "encode")
-    if pixels.dtype == np.uint8:
-        res = _lut8(pixels, _lut(8, conversion))
-    elif pixels.dtype == np.uint16 and conversion == "none":
-        res = np.divide(pixels, np.float32(65535), dtype=np.float32, out=out)
-    elif pixels.dtype == np.uint16:
+    if pixels.dtype == np.uint16:
+        if conversion == "none":  # exact, and faster than the 65536-entry table
+            return np.divide(pixels, np.float32(65535), dtype=np.float32, out=out)
         return np.take(_lut(16, conversion), pixels, out=out)
+    if pixels.dtype == np.uint8:
+        f = _lut8(pixels, _lut(8, conversion))
     else:
-        res = None
-    if res is not None:
-        if out is not None and res is not out:
-            out[...] = res
-            return out
-        return res
-    f = np.asarray(pixels, dtype=np.float32)
-    if conversion == "decode":
-        f = srgb_to_linear(f)
-    elif conversion == "encode":
-        f = linear_to_srgb(np.clip(f, 0, None))
+        f = np.asarray(pixels, dtype=np.float32)
+        if conversion == "decode":
+            f = srgb_to_linear(f)
+        elif conversion == "encode":
+            f = linear_to_srgb(np.clip(f, 0, None))
     if out is not None:
         out[...] = f
         return out
