@@ -63,11 +63,13 @@ def _frame_srgb(stack: Stack, j: int) -> np.ndarray:
 def leave_one_out(stack: Stack, lights: FitLights, model: str, *,
                   frames: int | None = None, options: FitOptions | None = None,
                   names: Sequence[str] | None = None, space: str = "srgb",
-                  mask: np.ndarray | None = None, rbf: str | None = None) -> Evaluation:
+                  mask: np.ndarray | None = None, mask_name: str | None = None,
+                  rbf: str | None = None) -> Evaluation:
     """Leave-one-out scores of ``model`` over ``frames`` evenly spread frames (all if None).
 
     The left-out frame's photo is compared in ``space`` after 8-bit quantisation of the
-    render (INTERFACES.md §5).
+    render (INTERFACES.md §5). ``mask_name`` names the mask in the result (default
+    ``"given"`` when a mask is given).
     """
     n = lights.n
     idx = spread_indices(n, frames)
@@ -86,7 +88,9 @@ def leave_one_out(stack: Stack, lights: FitLights, model: str, *,
             img = relight_image(m, lights.directions[j], rbf=rbf)
         p, s = compare(img, _frame_srgb(stack, j), space=space, mask=mask)
         scores.append(ImageScore(names[j], p, s))
-    return Evaluation(space=space, mask=None if mask is None else "given", images=scores)
+    if mask_name is None and mask is not None:
+        mask_name = "given"
+    return Evaluation(space=space, mask=mask_name, images=scores)
 
 
 def _centre_intensity(lights: FitLights, j: int) -> float:

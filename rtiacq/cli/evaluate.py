@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
 from rtiacq.cli._common import Reporter, add_input_options, add_output_options
 from rtiacq.cli.fit import add_fit_options, options_from
@@ -55,8 +54,8 @@ def run(args: argparse.Namespace) -> int:
         with mlic:
             ev = leave_one_out(mlic, lights, args.loo_model, frames=args.frames,
                                options=options_from(args), names=mlic.names,
-                               space=args.space, mask=mask, rbf=args.rbf)
-        ev = dataclasses.replace(ev, mask=args.mask)  # the mask's name, as evaluate_model has
+                               space=args.space, mask=mask, mask_name=args.mask,
+                               rbf=args.rbf)
         what = f"leave-one-out {args.loo_model} on {args.model_or_dir}"
     else:
         if not args.test_dir:
