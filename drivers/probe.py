@@ -80,7 +80,7 @@ def probe(url: str, *, model: str | None = None, listen_s: float = 2.5,
             return _known("gwu", url, "boot banner: Reflectance Transformation Imager Serial "
                           "Interface v1.0", "certain", steps, firmware="1.0")
         if b"# RTIACQ-REF boot" in heard:
-            return _rtiacq_identify(t, url, steps, banner=True)
+            return _rtiacq_identify(t, url, steps)
         if b"RTI-Dome intialized" in heard:
             t.set_baudrate(9600)
             _nab_off(t)
@@ -155,7 +155,7 @@ def _nab_off(t: Transport) -> None:
     t.listen(min_s=0.2, quiet_s=0.2, max_s=1.0)
 
 
-def _rtiacq_identify(t: Transport, url: str, steps: list[str], *, banner: bool) -> ProbeResult:
+def _rtiacq_identify(t: Transport, url: str, steps: list[str]) -> ProbeResult:
     t.write(b"\nID?\n")
     reply = t.listen(min_s=0.1, quiet_s=0.2, max_s=1.0)
     steps.append("boot line '# RTIACQ-REF boot'; sent LF ID? LF")
