@@ -34,8 +34,7 @@ from calibration.spheres import (
     Sphere,
     crop_box,
     find_spheres,
-    refind_registered,
-    refit_spheres,
+    refit_registered,
     renumber,
     saturated_everywhere,
 )
@@ -263,8 +262,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
                 if not opt.spheres and np.abs(graph_raw).max() > _SMEAR_PX:
                     # the drift smears the rims in the stack statistics: find the spheres
                     # again on the stack seen registered by the measured drift
-                    spheres, k = refind_registered(scan, spheres, graph_raw,
-                                                   kind=opt.sphere_kind)
+                    spheres, k = refit_registered(scan, spheres, graph_raw)
                     steps.append(Step("find_spheres_registered", k > 0,
                                       f"{k} of {len(spheres)} sphere(s) refitted on the stack "
                                       f"registered by the measured drift (max "
@@ -330,7 +328,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         if refined is not None:
             shifts = decide_refined(alignment, refined, shifts, opt.drift_threshold_px)
             if not opt.spheres and np.abs(shifts).max() > _SMEAR_PX:
-                spheres = refit_spheres(scan, spheres, shifts)
+                spheres, _k = refit_registered(scan, spheres, shifts, search=False)
         if np.abs(shifts - first).max() > 0.5:  # the spheres sit elsewhere: search again
             all_hl = sphere_highlights(scan, spheres, shifts, opt)
         if refined is not None or np.any(shifts != first):

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from calibration.circle import CircleFit, fit_circle, radial_edge_points
-from calibration.scan import StackScan
+from calibration.scan import RegisteredScan, StackScan, registered_view
 
 
 @dataclass(frozen=True)
@@ -330,8 +330,6 @@ def _search_registered(scan: StackScan, shifts_px: np.ndarray, old: Sphere
                        ) -> tuple[tuple[float, float], float]:
     """Strongest circular edge near ``old`` in the reduced stack registered by the shifts
     (only a crop around the sphere is resampled): full-resolution centre and radius."""
-    from calibration.scan import RegisteredScan
-
     s = float(scan.scale)
     n = scan.reduced.shape[0]
     c = (np.asarray(old.center_px, np.float64) - scan.offset_px) / s
@@ -352,43 +350,28 @@ def _search_registered(scan: StackScan, shifts_px: np.ndarray, old: Sphere
     return (float(full[0]), float(full[1])), float(radius * s)
 
 
-def refind_registered(scan: StackScan, spheres: list[Sphere], shifts_px: np.ndarray, *,
-                      kind: str = "black", gain: float = 0.8) -> tuple[list[Sphere], int]:
-    """Find the spheres again on the stack registered to frame 1 by ``shifts_px`` (N, 2).
+def refit_registered(scan: StackScan, spheres: list[Sphere], shifts_px: np.ndarray, *,
+                     search: bool = True, gain: float = 0.8) -> tuple[list[Sphere], int]:
+    """Fit the spheres again on the stack registered to frame 1 by ``shifts_px`` (N, 2).
 
     On a drifting stack the rims smear in the median and max by the drift, and the fit
-    shrinks to the disc that every frame covers. Around each sphere the circle is searched
-    again (radius from 0.75× up to the drift's worth larger) and refined on the registered stack; it replaces the one found
-    before only where its rim fits markedly better (RMS below ``gain`` × the old one): a
-    wrong drift must not move a good sphere. Returns the spheres (same ids) and how many
-    were replaced.
+    shrinks to the disc that every frame covers. With ``search`` the circle is first
+    searched again around each sphere (radius from 0.75× up to the drift's worth larger);
+    without it (better shifts, spheres already close) the rim is refined from the current
+    circle. A new fit replaces the old one only where its rim fits markedly better (RMS
+    below ``gain`` × the old one): a wrong drift must not move a good sphere. Returns the
+    spheres (same ids) and how many were replaced.
     """
-    from calibration.scan import registered_view
-
     shifts_px = np.asarray(shifts_px, np.float64).reshape(-1, 2)
     view = registered_view(scan, shifts_px, with_reduced=False)
     out, replaced = [], 0
     for old in spheres:
-        rough = _search_registered(scan, shifts_px, old)
-        new = refine_sphere(view, rough[0], rough[1], sphere_id=old.id, kind=kind)
+        c, r = (_search_registered(scan, shifts_px, old) if search
+                else (old.center_px, old.radius_px))
+        new = refine_sphere(view, c, r, sphere_id=old.id, kind=old.kind, source=old.source)
         if _rounder(new, old, gain):
             out.append(new)
             replaced += 1
         else:
             out.append(old)
     return out, replaced
-
-
-def refit_spheres(scan: StackScan, spheres: list[Sphere], shifts_px: np.ndarray, *,
-                  gain: float = 0.8) -> list[Sphere]:
-    """Refine the rims again on the stack registered by better shifts (same ids); a refit
-    is kept where its rim RMS drops below ``gain`` × the old one."""
-    from calibration.scan import registered_view
-
-    view = registered_view(scan, shifts_px, with_reduced=False)
-    out = []
-    for s in spheres:
-        new = refine_sphere(view, s.center_px, s.radius_px, sphere_id=s.id, kind=s.kind,
-                            source=s.source)
-        out.append(new if _rounder(new, s, gain) else s)
-    return out
