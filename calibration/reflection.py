@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from rtiacq.core.geometry import image_centre_px, normalize
+
 
 def _normalised_offsets(center_px, radius_px: float, highlights_px) -> tuple[np.ndarray, np.ndarray]:
     h = np.asarray(highlights_px, dtype=np.float64).reshape(-1, 2)
@@ -119,7 +121,7 @@ def _rays(u, v, principal_px, f_px: float) -> np.ndarray:
     v = np.asarray(v, dtype=np.float64)
     d = np.stack([(u - principal_px[0]) / f_px, -(v - principal_px[1]) / f_px,
                   -np.ones_like(u)], axis=-1)
-    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+    return normalize(d)
 
 
 def directions_perspective(center_px, radius_px: float, highlights_px, *,
@@ -137,8 +139,7 @@ def directions_perspective(center_px, radius_px: float, highlights_px, *,
     -------
     (N, 3) float64 unit vectors (x right, y up, z toward the camera).
     """
-    w, h = size_px
-    pp = ((w - 1) / 2.0, (h - 1) / 2.0)
+    pp = image_centre_px(size_px)
     cu, cv = float(center_px[0]), float(center_px[1])
     radial = np.array([cu - pp[0], cv - pp[1]])
     nr = np.linalg.norm(radial)

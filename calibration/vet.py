@@ -9,10 +9,11 @@ mildly near dome). Candidates failing these tests are rejected, with the reason.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from calibration.spheres import renumber
 from rtiacq.core.geometry import angle_between_deg
 
 
@@ -109,14 +110,12 @@ def drop_rejected(spheres: list, highlights: list, arrays: list[np.ndarray],
     ``arrays`` are (S, ...) per-sphere arrays (directions, uncertainties, normals) filtered
     the same way; the kept spheres and their highlights are renumbered 1..K.
     """
-    from dataclasses import replace
-
     keep, reasons = vet_candidates(directions)
     rejected = [Rejection((round(s.center_px[0], 2), round(s.center_px[1], 2)),
                           round(s.radius_px, 2), r)
                 for s, r, k in zip(spheres, reasons, keep, strict=True) if not k]
     kept = [i for i in range(len(spheres)) if keep[i]]
-    new_spheres = [replace(spheres[i], id=j + 1) for j, i in enumerate(kept)]
+    new_spheres = renumber([spheres[i] for i in kept])
     new_hl = [[replace(h, sphere=j + 1) for h in highlights[i]] for j, i in enumerate(kept)]
     return new_spheres, new_hl, [a[kept] for a in arrays], rejected
 
