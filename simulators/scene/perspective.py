@@ -24,6 +24,8 @@ from simulators.scene.spheres import (
     _schlick,
     crop_bounds,
     crop_means,
+    led_half_angle,
+    led_hits,
     splat,
     subsample_grid,
 )
@@ -218,10 +220,7 @@ def render_highlight(cam: Pinhole, s: SphereGeom, leds: Leds, i: int, *, supersa
     if leds.directions[i][2] <= 0:
         return None
     (um, vm), _, _ = mirror_point(cam, s, leds, i)
-    a = leds.led_diameter_mm / 2
-    dist = (float(np.linalg.norm(leds.positions_mm[i] - s.center_mm)) if leds.near
-            else leds.radius_mm)
-    alpha = np.arctan2(a, max(dist - a, a))
+    alpha = led_half_angle(leds, i, s.center_mm)
     spot = int(np.ceil(s.radius_px * alpha * 1.5)) + 1
     ss = int(supersample)
     iu, iv = int(np.rint(um)), int(np.rint(vm))
@@ -233,15 +232,7 @@ def render_highlight(cam: Pinhole, s: SphereGeom, leds: Leds, i: int, *, supersa
     n = (p - s.center_mm) / r_mm
     cos_in = -np.einsum("ij,ij->i", dirs, n)
     refl = dirs + 2.0 * cos_in[:, None] * n
-    if leds.near:
-        pos = leds.positions_mm[i]
-        axis = -pos / np.linalg.norm(pos)
-        denom = refl @ axis
-        t = ((pos - p) @ axis) / np.where(np.abs(denom) > 1e-12, denom, np.nan)
-        q = p + t[:, None] * refl - pos
-        lit = (t > 0) & (np.einsum("ij,ij->i", q, q) <= a * a)
-    else:
-        lit = refl @ leds.directions[i] >= np.cos(alpha)
+    lit = led_hits(leds, i, refl, alpha, points_mm=p)
     if not lit.any():
         return None
     weight = (_schlick(s.material.f0_rgb, cos_in[lit]) * leds.radiance(i) * leds.rgb[i]

@@ -160,6 +160,33 @@ def _schlick(f0: np.ndarray, cos_t: np.ndarray) -> np.ndarray:
     return f0 + (1.0 - f0) * (1.0 - np.clip(cos_t, 0, 1))[..., None] ** 5
 
 
+def led_half_angle(leds: Leds, i: int, centre_mm: np.ndarray) -> float:
+    """Angular radius (rad) of LED i's disc seen from a sphere centred at ``centre_mm``
+    (directional lights: from the nominal dome radius)."""
+    a = leds.led_diameter_mm / 2
+    dist = (float(np.linalg.norm(leds.positions_mm[i] - centre_mm)) if leds.near
+            else leds.radius_mm)
+    return np.arctan2(a, max(dist - a, a))
+
+
+def led_hits(leds: Leds, i: int, refl: np.ndarray, half_angle: float, *,
+             points_mm: np.ndarray | None = None) -> np.ndarray:
+    """(S,) bool: which reflected rays ``refl`` (S, 3) see LED i's disc.
+
+    Near lights: the ray from ``points_mm`` (S, 3) meets the disc (facing the dome centre);
+    directional: the ray lies within ``half_angle`` of the LED direction.
+    """
+    if not leds.near:
+        return refl @ leds.directions[i] >= np.cos(half_angle)
+    a = leds.led_diameter_mm / 2
+    pos = leds.positions_mm[i]
+    axis = -pos / np.linalg.norm(pos)
+    denom = refl @ axis
+    t = ((pos - points_mm) @ axis) / np.where(np.abs(denom) > 1e-12, denom, np.nan)
+    q = points_mm + t[:, None] * refl - pos
+    return (t > 0) & (np.einsum("ij,ij->i", q, q) <= a * a)
+
+
 def render_highlight(sph: SphereGeom, leds: Leds, i: int, *, mm_per_px: float,
                      supersample: int, psf_px: float, offset_px: tuple[float, float] = (0, 0)
                      ) -> tuple[np.ndarray, tuple[int, int]] | None:
@@ -176,12 +203,7 @@ def render_highlight(sph: SphereGeom, leds: Leds, i: int, *, mm_per_px: float,
     if leds.directions[i][2] <= 0:
         return None
     (um, vm), _, _ = mirror_point(sph, leds, i, mm_per_px=mm_per_px)
-    a = leds.led_diameter_mm / 2
-    if leds.near:
-        dist = float(np.linalg.norm(leds.positions_mm[i] - sph.center_mm))
-    else:
-        dist = leds.radius_mm
-    alpha = np.arctan2(a, max(dist - a, a))
+    alpha = led_half_angle(leds, i, sph.center_mm)
     r = sph.radius_px
     spot = int(np.ceil(r * alpha * 1.2)) + 1
     ss = int(supersample)
@@ -195,17 +217,8 @@ def render_highlight(sph: SphereGeom, leds: Leds, i: int, *, mm_per_px: float,
     nz = np.sqrt(1.0 - du * du - dv * dv)
     n = np.stack([du, -dv, nz], axis=-1)
     refl = 2.0 * nz[:, None] * n - VIEW                     # mirror of v about n
-    if leds.near:
-        pos = leds.positions_mm[i]
-        axis = -pos / np.linalg.norm(pos)
-        p = sph.center_mm + (r * mm_per_px) * n
-        denom = refl @ axis
-        t = ((pos - p) @ axis) / np.where(np.abs(denom) > 1e-12, denom, np.nan)
-        q = p + t[:, None] * refl
-        off_disc = q - pos
-        hit = (t > 0) & (np.einsum("ij,ij->i", off_disc, off_disc) <= a * a)
-    else:
-        hit = refl @ leds.directions[i] >= np.cos(alpha)
+    p = sph.center_mm + (r * mm_per_px) * n if leds.near else None
+    hit = led_hits(leds, i, refl, alpha, points_mm=p)
     if not hit.any():
         return None
     mat = sph.material
