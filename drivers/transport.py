@@ -146,16 +146,21 @@ class Transport:
         else:
             self.transcript.append((direction, bytes(data)))
 
-    def read(self, size: int, timeout_s: float) -> bytes:
-        """Up to ``size`` bytes within ``timeout_s``; may return fewer."""
+    def _timed_read(self, timeout_s: float, read) -> bytes:
+        """``read()`` of the port under the lock with the port timeout at ``timeout_s``;
+        what comes back is recorded, a failing port is :class:`DeviceLost`."""
         with self.lock:
             try:
                 self.port.timeout = max(0.0, timeout_s)
-                data = self.port.read(size)
+                data = read()
             except (serial.SerialException, OSError) as exc:
                 raise self._lost(exc) from None
             self._record("in", data)
             return data
+
+    def read(self, size: int, timeout_s: float) -> bytes:
+        """Up to ``size`` bytes within ``timeout_s``; may return fewer."""
+        return self._timed_read(timeout_s, lambda: self.port.read(size))
 
     def read_exact(self, size: int, timeout_s: float, *, what: str = "reply") -> bytes:
         """Exactly ``size`` bytes or :class:`DeviceTimeout`."""
@@ -175,13 +180,7 @@ class Transport:
     def read_until(self, terminator: bytes, timeout_s: float, *, what: str = "reply",
                    max_bytes: int = 4096) -> bytes:
         """Bytes up to and including ``terminator``, or :class:`DeviceTimeout`."""
-        with self.lock:
-            try:
-                self.port.timeout = max(0.0, timeout_s)
-                data = self.port.read_until(terminator, max_bytes)
-            except (serial.SerialException, OSError) as exc:
-                raise self._lost(exc) from None
-            self._record("in", data)
+        data = self._timed_read(timeout_s, lambda: self.port.read_until(terminator, max_bytes))
         if not data.endswith(terminator):
             raise DeviceTimeout(f"no complete {what} within {timeout_s:g} s "
                                 f"(got {data!r})", device=self.device, port=self.url)
