@@ -86,23 +86,15 @@ def test_unknown_robust_option_is_refused(dome49) -> None:
         fit_normals(st, FitLights(dome49), robust="huber")
 
 
-def test_per_pixel_lights_and_intensity(dome49) -> None:
+def test_per_pixel_lights_and_intensity(dome49, tilted_lights) -> None:
     """Near lights: directions and intensity vary over the image; PS uses them per pixel."""
     from rtiacq.core.lightfield import LightField
     from rtiacq.fit.lights import interp_grid_rows
 
     H = W = 12
     g = np.array([0.0, 5.5, 11.0])
-    dirs = np.empty((49, 3, 3, 3))
-    for j in range(3):
-        for i in range(3):
-            d = dome49 + np.array([0.1 * (i - 1), -0.1 * (j - 1), 0.0])
-            dirs[:, j, i] = d / np.linalg.norm(d, axis=1, keepdims=True)
     k = (0.8 + 0.4 * np.random.default_rng(1).random((49, 3, 3))).astype(np.float32)
-    lf = LightField(frames=[f"f{i}" for i in range(49)], grid_u=g, grid_v=g,
-                    directions=dirs.astype(np.float32), intensity=k)
-    pd = interp_grid_rows(dirs, g, g, 0, H, W)
-    pd /= np.linalg.norm(pd, axis=-1, keepdims=True)
+    lf, pd = tilted_lights(g, 0.1, H, W, intensity=k)
     kk = interp_grid_rows(k, g, g, 0, H, W)
     n = _hemisphere_normals(H, W)
     ndl = np.einsum("nhwc,hwc->nhw", pd, n)

@@ -83,27 +83,15 @@ def test_bilinear_fit_relights_a_smooth_stack(dome49) -> None:
     assert render(m, q)[1, 1, 1] == pytest.approx(truth, abs=0.03)
 
 
-def test_rbf_with_per_pixel_lights(dome49) -> None:
+def test_rbf_with_per_pixel_lights(dome49, tilted_lights) -> None:
     """Near lights: each pixel sees its own directions; the fit interpolates them back to the
     frames' lights, so a smooth function of the light is reproduced at every node."""
-    from rtiacq.core.lightfield import LightField
-    from rtiacq.fit.lights import interp_grid_rows
     from rtiacq.fit.rbf import interpolation_operator
 
     np.testing.assert_allclose(interpolation_operator(dome49, dome49, sigma=0.34),
                                np.eye(49), atol=1e-4)
     H = W = 9
-    g = np.array([0.0, 4.0, 8.0])
-    dirs = np.empty((49, 3, 3, 3))
-    for j in range(3):
-        for i in range(3):
-            d = dome49 + np.array([0.06 * (i - 1), -0.06 * (j - 1), 0.0])
-            dirs[:, j, i] = d / np.linalg.norm(d, axis=1, keepdims=True)
-    lf = LightField(frames=[f"f{i}" for i in range(49)], grid_u=g, grid_v=g,
-                    directions=dirs.astype(np.float32),
-                    intensity=np.ones((49, 3, 3), np.float32))
-    pd = interp_grid_rows(dirs, g, g, 0, H, W)
-    pd /= np.linalg.norm(pd, axis=-1, keepdims=True)
+    lf, pd = tilted_lights(np.array([0.0, 4.0, 8.0]), 0.06, H, W)
     a = np.array([0.3, 0.2, 0.93])
     X = np.repeat((0.3 + 0.4 * np.clip(pd @ a, 0, None))[..., None], 3, axis=-1)
     m = fit_rbf(MLIC.from_arrays(X.astype(np.float32), None, encoding="srgb"),

@@ -71,26 +71,14 @@ def test_lrgb_ptm_recovers_colour_times_luminance(dome49) -> None:
     assert m.residual_rms < 1e-5
 
 
-def test_per_pixel_lights_recover_coefficients_at_nodes(dome49) -> None:
+def test_per_pixel_lights_recover_coefficients_at_nodes(dome49, tilted_lights) -> None:
     """A light field whose directions vary over the image: pixels at grid nodes fit exactly."""
     H = W = 9
-    gu = gv = np.array([0.0, 4.0, 8.0])
-    tilt = np.array([[-0.08, 0.0, 0.08]])
-    dirs = np.empty((49, 3, 3, 3))
-    for j in range(3):
-        for i in range(3):
-            d = dome49 + np.array([tilt[0, i], -tilt[0, j], 0.0])
-            dirs[:, j, i] = d / np.linalg.norm(d, axis=1, keepdims=True)
-    inten = np.ones((49, 3, 3))
-    lf = LightField(frames=[f"f{i}" for i in range(49)], grid_u=gu, grid_v=gv,
-                    directions=dirs.astype(np.float32), intensity=inten.astype(np.float32))
+    # per-pixel directions, interpolated as the fitter does
+    lf, pd = tilted_lights(np.array([0.0, 4.0, 8.0]), 0.08, H, W)
     rng = np.random.default_rng(0)
     coeffs = rng.uniform(-0.05, 0.05, size=(H, W, 9, 3))
     coeffs[..., 0, :] = 0.9
-    # per-pixel directions, interpolated as the fitter does
-    from rtiacq.fit.lights import interp_grid_rows
-    pd = interp_grid_rows(dirs, gu, gv, 0, H, W)
-    pd /= np.linalg.norm(pd, axis=-1, keepdims=True)
     X = np.einsum("nhwk,hwkc->nhwc", hsh_basis(pd, 9), coeffs)
     fl = FitLights(dome49, lf)
     assert fl.per_pixel
