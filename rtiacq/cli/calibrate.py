@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
                              dark_frame=args.dark)
     res = calibrate(folder, opt, out=out, lp=args.lp, space=args.input_space,
                     report=args.report)
-    lit = sum(1 for d in res.lights.directions if d[0] == d[0])
+    lit = len(res.frames) - len(res.no_light)
     rep.say(f"calibrated {len(res.frames)} frames {res.size_px[0]}x{res.size_px[1]} "
             f"→ {out}")
     for s in res.spheres:
