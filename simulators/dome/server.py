@@ -175,7 +175,3 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         return 0
     return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
