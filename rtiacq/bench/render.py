@@ -25,8 +25,14 @@ import numpy as np
 from rtiacq.bench._timing import peak_rss_mb, print_table
 
 
-def _centroid(img: np.ndarray, uv, half: int = 7) -> tuple[float, float]:
-    u0, v0 = int(round(uv[0])) - half, int(round(uv[1])) - half
+def highlight_centroid(img: np.ndarray, guess_uv, *, half: int = 7) -> tuple[float, float]:
+    """Intensity-weighted centroid (u, v) px of the pixels above a threshold over the dark
+    sphere, in the (2·half + 1)² window around ``guess_uv`` of ``img`` (H, W, 3).
+
+    The threshold is the window's median (the sphere body) plus 2 % of the peak above it.
+    The scene tests measure the rendered highlights with it too.
+    """
+    u0, v0 = int(round(guess_uv[0])) - half, int(round(guess_uv[1])) - half
     win = img[v0:v0 + 2 * half + 1, u0:u0 + 2 * half + 1].mean(axis=2).astype(np.float64)
     bg = np.median(win)
     thr = bg + 0.02 * (win.max() - bg)
@@ -95,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
             with tr.paused():   # the error measurement is not timed
                 for s in truth:
                     want = s["highlights_px"][i]
-                    got = _centroid(img, want)
+                    got = highlight_centroid(img, want)
                     worst = max(worst, float(np.hypot(got[0] - want[0], got[1] - want[1])))
     tmp = tempfile.TemporaryDirectory(prefix="rtiacq-bench-render-")
     out = Path(args.out) if args.out else Path(tmp.name) / "sim"

@@ -4,8 +4,8 @@ sit at the mirror point where the normal bisects the light and the (per-point) v
 from __future__ import annotations
 
 import numpy as np
-from _scene_measure import highlight_centroid
 
+from rtiacq.bench.render import highlight_centroid
 from simulators.scene import SceneConfig, build_scene, render_frame
 from simulators.scene.truth import frame_names, truth_doc
 

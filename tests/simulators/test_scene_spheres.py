@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _scene_measure import highlight_centroid
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rtiacq.bench.render import highlight_centroid
 from simulators.scene import SceneConfig, build_scene, render_frame
 from simulators.scene.truth import frame_names, truth_doc
 
