@@ -17,6 +17,7 @@ from rtiacq.fit.lights import (
     FitLights,
     Stack,
     blended_apply,
+    check_frame_count,
     node_operators,
     prepared_bands,
 )
@@ -48,6 +49,7 @@ def _sampled_rows(stack: Stack, lights: FitLights, *, fit_space: str, n_samples:
     if (lights.per_pixel or lights.has_intensity or not hasattr(stack, "native")
             or getattr(stack, "on_disk", True) or not hasattr(stack, "encoding")):
         return None
+    check_frame_count(stack, lights.n)
     from rtiacq.core.imageio import to_float
 
     W, H = (int(s) for s in stack.size_px)

@@ -7,7 +7,6 @@ from collections.abc import Callable
 
 import numpy as np
 
-from rtiacq.core.errors import InputError
 from rtiacq.fit.base import Conditioning
 from rtiacq.fit.conditioning import check_design, pseudo_inverse
 from rtiacq.fit.lights import (
@@ -15,6 +14,7 @@ from rtiacq.fit.lights import (
     FitLights,
     Stack,
     blended_apply,
+    check_frame_count,
     interp_grid_rows,
     node_directions,
     node_operators,
@@ -77,7 +77,7 @@ def fit_polynomial(stack: Stack, lights: FitLights, *, label: str,
     lev = np.clip(np.sum(design * pinv.T, axis=1), 0.0, 1.0 - 1e-9)
     scale = None if lrgb else native_scale(stack, lights, fit_space)
     if scale is not None:
-        _check_count(stack, n)
+        check_frame_count(stack, n)
         return _fit_native(stack, design, pinv, lev, scale, sink, H, W,
                            terms, cond, counter)
     rows = band_rows(n, W, budget_mb=budget_mb)
@@ -116,12 +116,6 @@ def fit_polynomial(stack: Stack, lights: FitLights, *, label: str,
     rms = float(np.sqrt(sq / max(cnt, 1)))
     counter.loo_rms = float(np.sqrt(loo_sq / max(cnt, 1))) if not lights.per_pixel else None
     return (sink.result(), chroma_sink.result() if lrgb else None, rms, cond, counter)
-
-
-def _check_count(stack: Stack, n: int) -> None:
-    got = int(getattr(stack, "n_frames", n))
-    if got != n:
-        raise InputError(f"the stack has {got} frames but {n} lights")
 
 
 def _fit_native(stack: Stack, design: np.ndarray, pinv: np.ndarray, lev: np.ndarray,

@@ -120,6 +120,14 @@ class ClipCounter:
     loo_rms: float | None = None
 
 
+def check_frame_count(stack: Stack, n: int) -> None:
+    """InputError unless ``stack`` has ``n`` frames (a stack without ``n_frames`` passes; its
+    bands are checked as they are read)."""
+    got = int(getattr(stack, "n_frames", n))
+    if got != n:
+        raise InputError(f"the stack has {got} frames but {n} lights")
+
+
 def prepared_bands(stack: Stack, lights: FitLights, *, fit_space: str, rows: int,
                    counter: ClipCounter | None = None
                    ) -> Iterator[tuple[int, int, np.ndarray]]:

@@ -102,3 +102,15 @@ def test_rbf_with_per_pixel_lights(dome49, tilted_lights) -> None:
     narrow = type(m)(**{**m.__dict__, "params": {**m.params, "sigma": 0.02}})
     got = render(narrow, q)
     assert np.abs(got[0, 0, 0] - want) < 0.02 and np.abs(got[8, 8, 0] - want) < 0.02
+
+
+@pytest.mark.parametrize("fewer", ["frames", "lights"])
+def test_rbf_refuses_a_stack_and_lights_of_different_counts(dome49, fewer) -> None:
+    """The integer fast path checks the frame count as the float path does."""
+    from rtiacq.core.errors import InputError
+
+    px = np.random.default_rng(0).integers(0, 256, (49, 8, 8, 3)).astype(np.uint8)
+    st = MLIC.from_arrays(px[:48] if fewer == "frames" else px, None, encoding="srgb")
+    lights = dome49[:48] if fewer == "lights" else dome49
+    with pytest.raises(InputError, match="frames but"):
+        fit_rbf(st, FitLights(lights), planes=3)
