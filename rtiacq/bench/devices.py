@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from itertools import islice
 
 from drivers.domes import DRIVERS
 from rtiacq.bench._timing import print_table
@@ -41,7 +42,7 @@ class _Meter:
 
         def host_take(size: int) -> bytes:
             if eng.outbound and eng.outbound[0][0] <= eng.now:
-                avail = [t for t, _ in list(eng.outbound)[:size] if t <= eng.now]
+                avail = [t for t, _ in islice(eng.outbound, size) if t <= eng.now]
                 if avail:
                     self._last_avail = avail[-1]
             return orig_take(size)
