@@ -143,16 +143,9 @@ def build_scene(config: SceneConfig) -> Scene:
         sidx = len(mats) - 1
         for s in sph:
             u0, v0, u1, v1 = s.box
-            if cam is None:
-                du = (uu[v0:v1, u0:u1] - s.center_px[0]) / s.radius_px
-                dv = (vv[v0:v1, u0:u1] - s.center_px[1]) / s.radius_px
-                inside = du * du + dv * dv < 1.0
-                nz = np.sqrt(np.maximum(1 - du * du - dv * dv, 0))
-                ns = np.stack([du, -dv, nz], axis=-1)
-                ps = s.center_mm + s.center_mm[2] * ns
-            else:
-                inside, ps, ns = perspective.sphere_pixels(cam, s, uu[v0:v1, u0:u1],
-                                                           vv[v0:v1, u0:u1])
+            pu, pv = uu[v0:v1, u0:u1], vv[v0:v1, u0:u1]
+            inside, ps, ns = (spheres.sphere_pixels(s, pu, pv) if cam is None
+                              else perspective.sphere_pixels(cam, s, pu, pv))
             normals[v0:v1, u0:u1][inside] = ns[inside]
             points[v0:v1, u0:u1][inside] = ps[inside]
             albedo[v0:v1, u0:u1][inside] = s.material.diffuse_rgb

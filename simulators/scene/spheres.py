@@ -115,6 +115,18 @@ def make_sphere(center_px: tuple[float, float], radius_px: float, kind: str, *,
                       cov.astype(np.float32), nmean.astype(np.float32), pts.astype(np.float32))
 
 
+def sphere_pixels(sph: SphereGeom, uu: np.ndarray, vv: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pixel-centre hits of a sphere (orthographic view) at pixel positions (uu, vv):
+    (inside mask, surface points (..., 3) mm, unit normals (..., 3)), float64."""
+    du = (uu - sph.center_px[0]) / sph.radius_px
+    dv = (vv - sph.center_px[1]) / sph.radius_px
+    inside = du * du + dv * dv < 1.0
+    nz = np.sqrt(np.maximum(1 - du * du - dv * dv, 0))
+    ns = np.stack([du, -dv, nz], axis=-1)
+    return inside, sph.center_mm + sph.center_mm[2] * ns, ns
+
+
 def mirror_point(sph: SphereGeom, leds: Leds, i: int, *, mm_per_px: float
                  ) -> tuple[tuple[float, float], np.ndarray, np.ndarray]:
     """Analytic mirror point of LED i's centre on a sphere (orthographic view).
