@@ -37,57 +37,49 @@ _PREDICTABLE_FACTOR = 1.5
 _MIN_WINDOW_SHARE = 0.02
 
 
-def robust_lk_shift(pred: np.ndarray, img: np.ndarray, window: np.ndarray, *,
-                    iterations: int = 1, scale: np.ndarray | None = None
-                    ) -> tuple[float, float]:
+def robust_lk_shift(pred: np.ndarray, img: np.ndarray, window: np.ndarray,
+                    scale: np.ndarray) -> tuple[float, float]:
     """Shift of ``img``'s content against ``pred`` (same lighting), robust to outliers.
 
-    Gauss–Newton on ``img(p + d) ≈ g·pred(p) + c`` (linearised as
-    ``g·pred + c + g·∇pred·d``) with Cauchy weights on the residual, so cast shadows,
-    highlights and anything else the prediction misses fade out. With ``scale`` (H, W), each
-    pixel's typical residual, the residual is measured in those units and the Cauchy width
-    is at most 3 of them: a frame that the prediction misses over much of the window (a
-    glossy material at the mirror direction) keeps only the pixels it does match.
-    ``iterations`` > 1
-    resamples ``img`` (band-limited) at the running estimate between steps; the drift
-    refinement re-aligns its crops between calls anyway and uses one (same errors as six
-    on the simulated stone, at a sixth of the resampling).
+    One Gauss–Newton step on ``img(p + d) ≈ g·pred(p) + c`` (linearised as
+    ``g·pred + c + g·∇pred·d``) with Cauchy weights on the residual (two reweightings), so
+    cast shadows, highlights and anything else the prediction misses fade out. The residual
+    is measured in units of ``scale`` (H, W), each pixel's typical residual, and the Cauchy
+    width is at most 3 of them: a frame that the prediction misses over much of the window
+    (a glossy material at the mirror direction) keeps only the pixels it does match. The
+    drift refinement re-aligns its crops between calls, so one step per call suffices (same
+    errors as six on the simulated stone, at a sixth of the resampling).
 
     Returns
     -------
     (du, dv) : float
+        (0, 0) when nothing in the window is lit and predictable or the step is not credible
+        (non-positive gain, over 2 px).
     """
     gx = cv2.Sobel(pred, cv2.CV_32F, 1, 0, ksize=3, scale=0.125).ravel()
     gy = cv2.Sobel(pred, cv2.CV_32F, 0, 1, ksize=3, scale=0.125).ravel()
     a = np.stack([pred.ravel(), np.ones(pred.size, np.float32), gx, gy], axis=1)
     w0 = window.ravel().astype(np.float32)
-    unit = np.float32(1.0) if scale is None else scale.ravel().astype(np.float32)
-    du = dv = 0.0
+    unit = scale.ravel().astype(np.float32)
+    y = img.ravel()
     ww = w0
-    for it in range(iterations):
-        y = (img if du == 0.0 and dv == 0.0 else shift_back(img, du, dv)).ravel()
-        for _k in range(2 if it == 0 else 1):
-            aw = a * ww[:, None]
-            m = (aw.T @ a).astype(np.float64)
-            if not np.trace(m) > 0:  # nothing lit and predictable in the window
-                return 0.0, 0.0
-            sol = np.linalg.solve(m + 1e-12 * np.trace(m) * np.eye(4),
-                                  (aw.T @ y).astype(np.float64))
-            r = (y - a @ sol.astype(np.float32)) / unit
-            sig = 1.4826 * float(np.median(np.abs(r[::7]))) + 1e-12
-            if scale is not None:
-                sig = min(sig, 1.4826)
-            ww = w0 / (1.0 + (r / np.float32(2.0 * sig)) ** 2)
-        g = sol[0]
-        if not g > 0:
-            break
-        eu, ev = -sol[2] / g, -sol[3] / g
-        if not (np.isfinite(eu) and np.isfinite(ev)) or abs(eu) > 2 or abs(ev) > 2:
-            break
-        du, dv = du + eu, dv + ev
-        if abs(eu) < 1e-3 and abs(ev) < 1e-3:
-            break
-    return du, dv
+    for _k in range(2):
+        aw = a * ww[:, None]
+        m = (aw.T @ a).astype(np.float64)
+        if not np.trace(m) > 0:  # nothing lit and predictable in the window
+            return 0.0, 0.0
+        sol = np.linalg.solve(m + 1e-12 * np.trace(m) * np.eye(4),
+                              (aw.T @ y).astype(np.float64))
+        r = (y - a @ sol.astype(np.float32)) / unit
+        sig = min(1.4826 * float(np.median(np.abs(r[::7]))) + 1e-12, 1.4826)
+        ww = w0 / (1.0 + (r / np.float32(2.0 * sig)) ** 2)
+    g = sol[0]
+    if not g > 0:
+        return 0.0, 0.0
+    eu, ev = -sol[2] / g, -sol[3] / g
+    if not (np.isfinite(eu) and np.isfinite(ev)) or abs(eu) > 2 or abs(ev) > 2:
+        return 0.0, 0.0
+    return eu, ev
 
 
 def _lambert_basis(directions: np.ndarray) -> np.ndarray:
@@ -186,7 +178,7 @@ def _match(pred: np.ndarray, img: np.ndarray, weight: np.ndarray) -> float:
 
 def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions: np.ndarray,
                       *, margin: int, size: tuple[int, int], iterations: int = 8,
-                      blur_px: float = 0.0, shadow_fraction: float = 0.3,
+                      shadow_fraction: float = 0.3,
                       mask: np.ndarray | None = None, erode_px: int = 0,
                       min_median_match: float = 0.0
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -203,10 +195,6 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         Light direction per frame (nominal or calibrated; a degree off does not matter).
     margin : int
     size : (w, h) of the working region.
-    blur_px : float
-        Gaussian blur of the crops before fitting (px). 0 is best with the Lambertian model
-        and band-limited resampling (384 px stone, 20 px drifts: max 0.022 px; 0.5 px blur
-        0.029 px). (With the earlier PTM and cubic resampling 0.5 px had helped.)
     shadow_fraction : float
         Samples darker than this fraction of the pixel's median are left out of the fits
         (cast and attached shadows, where ``ρn · l`` is clipped at 0).
@@ -221,7 +209,10 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         not describe the scene, e.g. a metal coin: median 0.54; simulated scenes ≥ 0.99).
 
     Pixels the model does not predict (specular materials; see :func:`_predictable`) are
-    left out of the matching, recomputed each iteration.
+    left out of the matching, recomputed each iteration. The crops are not blurred: with the
+    Lambertian model and band-limited resampling that is best (384 px stone, 20 px drifts:
+    max 0.022 px; 0.5 px blur 0.029 px; with the earlier PTM and cubic resampling 0.5 px had
+    helped).
 
     Returns
     -------
@@ -244,12 +235,11 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     b = _lambert_basis(directions)
     w, h = size
     win = cv2.createHanningWindow((w, h), cv2.CV_32F)
-    blurred = [cv2.GaussianBlur(c, (0, 0), blur_px) if blur_px > 0 else c for c in crops]
     last = np.zeros(n)
     match = np.zeros(n)
     misfit = np.ones(n)
     for it in range(iterations):
-        stack = np.stack([_aligned(c, s[i], margin, (w, h)) for i, c in enumerate(blurred)])
+        stack = np.stack([_aligned(c, s[i], margin, (w, h)) for i, c in enumerate(crops)])
         flat = stack.reshape(n, -1).astype(np.float64)
         lit = _lit_weights(flat, (w, h), shadow_fraction, mask, erode_px)
         pred_all = _loo_predictions(flat, b, lit)
@@ -286,8 +276,7 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
 
 def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions: np.ndarray,
                       *, margin: int, size: tuple[int, int], mask: np.ndarray | None = None,
-                      blur_px: float = 1.0, jump_px: float = 1.0, min_score: float = 0.5,
-                      erode_px: int = 3, half_resolution: bool = False,
+                      jump_px: float = 1.0, min_score: float = 0.5, erode_px: int = 3,
                       min_gain: float = 0.05) -> tuple[np.ndarray, int]:
     """Whole-pixel re-start for frames whose starting drift is far off (the graph's
     unreliable frames can be several px wrong; the Gauss–Newton refinement only converges
@@ -297,9 +286,9 @@ def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     in the frame's crop by normalised cross-correlation over the whole margin (sub-pixel by
     a parabola through the peak). A frame's start is replaced when the match scores at
     least ``min_score``, at least ``min_gain`` more than at the start, and lies more than
-    ``jump_px`` from it. ``half_resolution`` does it all on 2× reduced crops (``cv2.pyrDown``, which also stands
-    for the blur): a quarter of the cost, starts within ~0.5 px, which the refinement
-    needs no better.
+    ``jump_px`` from it. It all runs on 2× reduced crops (``cv2.pyrDown``, which also
+    stands for a blur; ``erode_px`` is in full-resolution pixels): a quarter of the cost,
+    starts within ~0.5 px, which the refinement needs no better.
 
     Returns
     -------
@@ -310,15 +299,11 @@ def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     n = len(crops)
     s = np.asarray(shifts_px, np.float64).copy()
     b = _lambert_basis(directions)
-    f = 2 if half_resolution else 1
+    f = 2
     w, h = size[0] // f, size[1] // f
-    if f == 2:
-        small = [cv2.pyrDown(c) for c in crops]
-        keep_mask = None if mask is None else np.asarray(mask, bool)[::2, ::2][:h, :w]
-    else:
-        small = [cv2.GaussianBlur(c, (0, 0), blur_px) for c in crops]
-        keep_mask = mask
-    # the window's origin in each (reduced) crop; pyrDown's pixel j sits at full-res 2j
+    small = [cv2.pyrDown(c) for c in crops]
+    keep_mask = None if mask is None else np.asarray(mask, bool)[::2, ::2][:h, :w]
+    # the window's origin in each reduced crop; pyrDown's pixel j sits at full-res 2j
     origin = (margin + s) / f
     stack = np.stack([_aligned(c, origin[i], 0, (w, h)) for i, c in enumerate(small)])
     flat = stack.reshape(n, -1).astype(np.float64)

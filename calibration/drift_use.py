@@ -205,8 +205,7 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
     start = out[idx] - out[0]
     for _ in range(2):  # the prediction improves once the far-off frames are re-started
         start, replaced = reseed_with_model(crops, start, lights[idx], margin=m,
-                                            size=(rw, rh), mask=keep, erode_px=_ERODE_PX,
-                                            half_resolution=True)
+                                            size=(rw, rh), mask=keep, erode_px=_ERODE_PX)
         if not replaced:
             break
     ref, _last, match_lit, misfit = refine_with_model(
