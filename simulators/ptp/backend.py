@@ -39,6 +39,7 @@ class PtpBackend(usb.backend.IBackend):
         self.camera = camera
         self.config_value = 0
         self.claimed: set[int] = set()
+        self._partial = b""  # the rest of the container being sent on bulk IN
         self._zlp_due = False
 
     def enumerate_devices(self):
@@ -116,19 +117,18 @@ class PtpBackend(usb.backend.IBackend):
         return len(data)
 
     def bulk_read(self, dev_handle, ep, intf, buff, timeout):
-        cam = self.camera
-        if not cam._partial:
+        if not self._partial:
             if self._zlp_due:
                 self._zlp_due = False
                 return 0
-            if not cam.bulk_in:
+            if not self.camera.bulk_in:
                 raise usb.core.USBError("Operation timed out", errno=errno.ETIMEDOUT)
-            cam._partial = cam.bulk_in.popleft()
-            self._zlp_due = len(cam._partial) % PACKET == 0
-        n = min(len(buff), len(cam._partial))
-        n = n - n % PACKET if n > PACKET and n < len(cam._partial) else n
-        _fill(buff, cam._partial[:n])
-        cam._partial = cam._partial[n:]
+            self._partial = self.camera.bulk_in.popleft()
+            self._zlp_due = len(self._partial) % PACKET == 0
+        n = min(len(buff), len(self._partial))
+        n = n - n % PACKET if n > PACKET and n < len(self._partial) else n
+        _fill(buff, self._partial[:n])
+        self._partial = self._partial[n:]
         return n
 
     def intr_read(self, dev_handle, ep, intf, buff, timeout):

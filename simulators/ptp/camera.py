@@ -68,7 +68,6 @@ class SimulatedCamera:
         self.next_handle = 0x00010001
         self.counter = 0
         self.bulk_in: deque[bytes] = deque()  # whole containers, served in packets
-        self._partial = b""
         self.events: deque[bytes] = deque()
         self.eos_events: list[tuple[int, int]] = []  # (event code, handle)
         self.nikon_events: list[tuple[int, int]] = []
