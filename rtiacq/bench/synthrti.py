@@ -28,13 +28,6 @@ MODELS = ["ptm", "lptm", "hsh2", "hsh3", "hsh4", "bilinear", "rbf"]
 SWEEP = [0.15, 0.2, 0.25, 0.3, 0.4, 0.5]
 
 
-def _normals_truth(path: Path) -> np.ndarray:
-    from rtiacq.core.imageio import read_image
-    v = read_image(path).pixels.astype(np.float64)
-    n = v / 65535.0 * 2.0 - 1.0
-    return n / np.linalg.norm(n, axis=-1, keepdims=True)
-
-
 def _score(model, photos, lights, names, rbf=None):
     from rtiacq.evaluate import evaluate_model
     ev = evaluate_model(model, photos, lights, names, rbf=rbf)
@@ -47,6 +40,7 @@ def run_item(root: Path, *, sweep: list[float], tmp: Path) -> tuple[list[dict], 
 
     from rtiacq.core.geometry import angle_between_deg
     from rtiacq.export import read_model
+    from rtiacq.export.maps import read_normal_map
     from rtiacq.export.web import write_web
     from rtiacq.fit.fitting import fit_model
     from rtiacq.fit.normals import fit_normals
@@ -82,7 +76,7 @@ def run_item(root: Path, *, sweep: list[float], tmp: Path) -> tuple[list[dict], 
                 p, s = _score(m, photos, tl.directions, test.names)
                 rows.append({"model": name, "key": name, "psnr_db": p, "ssim": s,
                              "fit_s": sec})
-        truth = _normals_truth(root / "Dome" / "normals.png")
+        truth = read_normal_map(root / "Dome" / "normals.png").astype(np.float64)
         nrows = []
         for robust in ("none", "trim", "mu-sigma"):
             t0 = time.perf_counter()

@@ -56,14 +56,10 @@ def test_robust_fit_drops_shadows_and_highlights(dome49) -> None:
 
 
 def _synth_normals(shared_data, item: str):
-    import cv2
-
+    from rtiacq.export.maps import read_normal_map
     from rtiacq.pipeline import open_stack
     root = shared_data / "synthrti" / item / "Dome"
-    gt = cv2.imread(str(root / "normals.png"), cv2.IMREAD_UNCHANGED)[..., ::-1]
-    gt = gt.astype(np.float64) / 65535 * 2 - 1
-    gt /= np.linalg.norm(gt, axis=-1, keepdims=True)
-    return open_stack(root), gt
+    return open_stack(root), read_normal_map(root / "normals.png").astype(np.float64)
 
 
 def test_synthrti_single_robust_within_1_2_deg(shared_data) -> None:
