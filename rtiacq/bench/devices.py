@@ -21,7 +21,7 @@ import json
 import time
 from itertools import islice
 
-from drivers.domes import DRIVERS
+from drivers.domes import DRIVERS, driver_class
 from rtiacq.bench._timing import print_table
 
 MODELS = tuple(DRIVERS)
@@ -69,7 +69,6 @@ class _Meter:
 
 def measure(model: str, *, commands: int, latency_ms: float) -> dict:
     import simulators  # noqa: F401  (registers rtisim://)
-    from drivers.domes import driver_class
     url = f"rtisim://{model}?time_scale=1&latency_ms={latency_ms:g}"
     drv = driver_class(model)(url)
     drv.connect()
