@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from simulators.scene._fastops import map_times_vec
+
 
 @dataclass(frozen=True)
 class Material:
@@ -117,11 +119,8 @@ def specular_term(sp: SpecularSetup, n_dot_l: np.ndarray, n_dot_h: np.ndarray,
     base = sp.alpha2 / (den * den)
     base *= nl / (nl * (f32(1) - sp.k) + sp.k + f32(1e-12))
     base *= sp.c
-    fres = (f32(1) - np.clip(v_dot_h, 0, 1)) ** 5
-    if np.ndim(fres) == 0 and sp.f0.ndim == 1:
-        from simulators.scene._fastops import map_times_vec
-        return map_times_vec(base, sp.f0 + (f32(1) - sp.f0) * f32(fres))
-    if np.ndim(fres) == 0:
-        return base[..., None] * (sp.f0 + (f32(1) - sp.f0) * f32(fres))
-    fres = np.asarray(fres, np.float32)[..., None]
-    return base[..., None] * (sp.f0 + (f32(1) - sp.f0) * fres)
+    fres = np.asarray((f32(1) - np.clip(v_dot_h, 0, 1)) ** 5, np.float32)
+    fresnel = sp.f0 + (f32(1) - sp.f0) * (fres[..., None] if fres.ndim else fres)
+    if fresnel.ndim == 1:      # one colour for the whole frame
+        return map_times_vec(base, fresnel)
+    return base[..., None] * fresnel
