@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from calibration.register import warps_from_shifts
 from calibration.scan import StackScan
 from calibration.spheres import Sphere, crop_box
 
@@ -55,8 +56,7 @@ def drift_report(scan: StackScan, options) -> dict:
     return {"measured_drift_px": shifts.round(4).tolist(), "applied": bool(apply),
             "model": "translation" if apply else None, "reason": reason,
             "reliable": reliable.tolist(),
-            "warps": ([[[1.0, 0.0, -du], [0.0, 1.0, -dv]] for du, dv in used]
-                      if apply else None),
+            "warps": warps_from_shifts(used).tolist() if apply else None,
             "_shifts": used, "_raw": shifts}
 
 
@@ -254,7 +254,7 @@ def decide_refined(alignment: dict, refined: RefinedDrift, graph_used: np.ndarra
         graph_drift_px=alignment.get("measured_drift_px"),
         measured_drift_px=ref.round(4).tolist(), applied=bool(apply),
         model="translation" if apply else None,
-        warps=[[[1.0, 0.0, -du], [0.0, 1.0, -dv]] for du, dv in used] if apply else None,
+        warps=warps_from_shifts(used).tolist() if apply else None,
         reason=(f"drift refined against leave-one-out Lambertian predictions under the "
                 f"calibrated lights (spheres masked out): largest {worst:.2f} px "
                 f"{'>' if worst > threshold_px else '≤'} threshold {threshold_px:g} px"
