@@ -60,16 +60,6 @@ def shift_image(img: np.ndarray, du: float, dv: float) -> np.ndarray:
     return np.maximum(out, 0) if out.dtype.kind == "f" else out
 
 
-def shift_mask(mask: np.ndarray, du: float, dv: float) -> np.ndarray:
-    """A boolean mask moved by (du, dv) px (nearest sample)."""
-    if du == 0 and dv == 0:
-        return mask
-    m = np.array([[1.0, 0.0, du], [0.0, 1.0, dv]])
-    h, w = mask.shape
-    return cv2.warpAffine(mask.astype(np.uint8), m, (w, h), flags=cv2.INTER_NEAREST,
-                          borderMode=cv2.BORDER_REFLECT).astype(bool)
-
-
 def add_noise(img: np.ndarray, *, full_well_e: float, read_noise_e: float,
               seed: int) -> np.ndarray:
     """Shot + read noise on a linear float32 image (values may leave [0, 1]).

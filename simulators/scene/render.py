@@ -255,7 +255,7 @@ def _composite_spheres(scene: Scene, i: int, img: np.ndarray, lit: np.ndarray) -
     plane = img.copy() if cfg.sphere_reflections and scene.spheres else None
     for s in scene.spheres:
         u0, v0, u1, v1 = s.box
-        body, _ = spheres.shade_body(s, scene.leds, i, cfg.ambient)
+        body = spheres.shade_body(s, scene.leds, i, cfg.ambient)
         if plane is not None:
             body += spheres.reflect_plane(s, plane, size_px=scene.size_px,
                                           mm_per_px=cfg.mm_per_px)

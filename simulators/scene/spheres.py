@@ -255,16 +255,14 @@ def splat(hu: np.ndarray, hv: np.ndarray, weight: np.ndarray, psf_px: float,
     return patch, (int(pu[0]), int(pv[0]))
 
 
-def shade_body(sph: SphereGeom, leds: Leds, i: int, ambient: float
-               ) -> tuple[np.ndarray, np.ndarray]:
-    """Diffuse shading of a sphere crop: premultiplied radiance (h, w, 3) and n·l > 0 mask."""
+def shade_body(sph: SphereGeom, leds: Leds, i: int, ambient: float) -> np.ndarray:
+    """Diffuse shading of a sphere crop: premultiplied radiance (h, w, 3) float32."""
     mat = sph.material
     ldir, k = light_at(leds, i, sph.points_mm)
     ndl = np.einsum("...k,...k->...", sph.normals, ldir.astype(np.float32))
-    lit = ndl > 0
     diff = (k * np.maximum(ndl, 0))[..., None] * leds.rgb[i].astype(np.float32)
     body = (diff + np.float32(ambient)) * mat.diffuse_rgb.astype(np.float32)
-    return body * sph.coverage[..., None], lit
+    return body * sph.coverage[..., None]
 
 
 def reflect_plane(sph: SphereGeom, plane: np.ndarray, *, size_px: tuple[int, int],
