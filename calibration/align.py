@@ -246,10 +246,9 @@ class DriftEstimator:
                 conf[f] = float(resp[sel].max()) if sel.any() else 0.0
             conf[0] = 1.0
         if directions is not None and n >= 8:  # the graph only needs to be within ~1 px
-            u0, v0, rw, rh = self.region_px
-            shifts, last, *_quality = refine_with_model(
+            _u0, _v0, rw, rh = self.region_px
+            shifts, resid, *_quality = refine_with_model(
                 self._lum, shifts, np.asarray(directions), margin=self.margin, size=(rw, rh))
-            resid = np.maximum(resid * 0, last)
         return DriftResult(shifts, conf, resid, pairs, self.region_px)
 
 
