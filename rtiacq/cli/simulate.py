@@ -13,12 +13,12 @@ def _size(text: str) -> tuple[int, int]:
     try:
         parts = [int(p) for p in text.lower().split("x")]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not W or WxH in pixels") from None
+        parts = []
     if len(parts) == 1:
         return parts[0], parts[0]
     if len(parts) == 2:
         return parts[0], parts[1]
-    raise argparse.ArgumentTypeError(f"{text!r} is not W or WxH in pixels")
+    raise InputError(f"--size {text!r} is not W or WxH in pixels")
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -75,16 +75,10 @@ def config_from_args(args: argparse.Namespace):
     from simulators.scene import SceneConfig, validate
 
     try:
-        size = _size(str(args.size))
-    except argparse.ArgumentTypeError as exc:
-        raise InputError(f"--size {exc}") from None
-    near = args.near
-    if near is not None and near != "dome":
-        try:
-            near = float(near)
-        except ValueError:
-            raise InputError(f"--near {near!r} is not a radius in field widths (or 'dome')") from None
-    cfg = SceneConfig(size_px=size, lights=args.lights, spheres=args.spheres,
+        near = float(args.near)
+    except (TypeError, ValueError):
+        near = args.near          # None, 'dome', or a word validate() names
+    cfg = SceneConfig(size_px=_size(str(args.size)), lights=args.lights, spheres=args.spheres,
                       sphere_diameter_px=args.sphere_diameter, sphere_kind=args.sphere_kind,
                       material=args.material, near_radius=near, noise=args.noise,
                       vignetting=args.vignetting, drift_px=args.drift, white=args.white,
