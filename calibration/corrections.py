@@ -82,13 +82,13 @@ def flat_field_step(scan: StackScan, opt, lf: LightField, positions, directions:
         return None, lf, False, "no white reference (--white none)"
     from calibration.flatfield import fit_flat_field, intensity_grid, sample_white
 
-    pts = None
-    vals = []
-    for i in range(scan.n_frames):
-        p, v = sample_white(scan.to_linear(scan.gray[i]), rects)
-        pts = p
-        vals.append(v)
-    vals = np.asarray(vals)
+    # only the rectangles' bounding box is converted to linear light, not the whole frame
+    box = (min(r[0] for r in rects), min(r[1] for r in rects),
+           max(r[0] + r[2] for r in rects), max(r[1] + r[3] for r in rects))
+    samples = [sample_white(scan.crop_linear(i, box), rects, origin_px=box[:2])
+               for i in range(scan.n_frames)]
+    pts = samples[-1][0]
+    vals = np.asarray([v for _p, v in samples])
     lit = np.all(np.isfinite(directions), axis=1)
     dirs = np.where(lit[:, None], directions, np.array([0.0, 0.0, 1.0]))
     pos = None

@@ -43,14 +43,16 @@ __all__ = ["FlatField", "fit_flat_field", "geometry_intensity_grid", "intensity_
 
 
 def sample_white(frame: np.ndarray, rects_px: list[tuple[int, int, int, int]], *,
-                 cells: int = 5, inset: float = 0.1,
-                 saturation: float | None = 0.98) -> tuple[np.ndarray, np.ndarray]:
+                 cells: int = 5, inset: float = 0.1, saturation: float | None = 0.98,
+                 origin_px: tuple[int, int] = (0, 0)) -> tuple[np.ndarray, np.ndarray]:
     """Mean linear value of ``cells × cells`` regular cells inside each white rectangle.
 
     Parameters
     ----------
     frame : (H, W) or (H, W, 3) float array, linear (RGB averaged)
+        The whole frame, or a crop of it that holds every rectangle (see ``origin_px``).
     rects_px : list of (u0, v0, w, h)
+        In full-frame pixels.
     cells : int
         Cells per rectangle side.
     inset : float
@@ -58,16 +60,19 @@ def sample_white(frame: np.ndarray, rects_px: list[tuple[int, int, int, int]], *
     saturation : float or None
         A cell with any channel of any pixel at or above this value is clipped: its value is
         NaN (:func:`fit_flat_field` leaves it out).
+    origin_px : (u, v) int
+        Full-frame pixel of ``frame[0, 0]`` when ``frame`` is a crop.
 
     Returns
     -------
-    points_px : (S, 2) float64 cell centres (u, v)
+    points_px : (S, 2) float64 cell centres (u, v), full-frame pixels
     values : (S,) float64 cell means (NaN where clipped)
     """
     a = np.asarray(frame, np.float32)
     peak = a.max(axis=2) if a.ndim == 3 else a
     if a.ndim == 3:
         a = a.mean(axis=2)
+    ou, ov = (int(x) for x in origin_px)
     pts, vals = [], []
     for u0, v0, w, h in rects_px:
         eu, ev = inset * w, inset * h
@@ -79,8 +84,9 @@ def sample_white(frame: np.ndarray, rects_px: list[tuple[int, int, int, int]], *
                 a0, a1 = int(np.ceil(ub[i] + 0.5)), int(np.floor(ub[i + 1] + 0.5))
                 if a1 <= a0 or b1 <= b0:
                     continue
-                clipped = saturation is not None and peak[b0:b1, a0:a1].max() >= saturation
-                vals.append(float("nan") if clipped else float(a[b0:b1, a0:a1].mean()))
+                cell = (slice(b0 - ov, b1 - ov), slice(a0 - ou, a1 - ou))
+                clipped = saturation is not None and peak[cell].max() >= saturation
+                vals.append(float("nan") if clipped else float(a[cell].mean()))
                 pts.append(((a0 + a1 - 1) / 2.0, (b0 + b1 - 1) / 2.0))
     return np.asarray(pts, np.float64).reshape(-1, 2), np.asarray(vals, np.float64)
 
