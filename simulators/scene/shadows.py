@@ -32,19 +32,19 @@ def cast_shadow_directional(height_mm: np.ndarray, direction: np.ndarray, *,
     rho = np.hypot(lx, ly)
     if lz <= 0:
         return np.ones((h, w), bool)
-    if rho < 1e-9 or not np.any(height_mm):
+    hf = np.ascontiguousarray(height_mm, dtype=np.float32)
+    box = None if rho < 1e-9 else _relief_box(hf)
+    if box is None:
         return np.zeros((h, w), bool)
     rise = mm_per_px * lz / rho                       # mm per px toward the light
     du, dv = lx / rho, -ly / rho                      # toward the light, image axes
     pu, pv = -dv, du
     cu, cv = (w - 1) / 2, (h - 1) / 2
-    hf = np.ascontiguousarray(height_mm, dtype=np.float32)
     # only rays that cross the relief's bounding box can be shadowed; the canvas runs from
     # the frame's far side (a0) to just past the box on the light's side (a1)
-    rows = np.flatnonzero(np.any(hf != 0, axis=1))
-    cols = np.flatnonzero(np.any(hf != 0, axis=0))
-    bu = np.array([cols[0], cols[-1], cols[0], cols[-1]]) - cu
-    bv = np.array([rows[0], rows[0], rows[-1], rows[-1]]) - cv
+    c0, c1, r0, r1 = box
+    bu = np.array([c0, c1, c0, c1]) - cu
+    bv = np.array([r0, r0, r1, r1]) - cv
     ca, cb = bu * du + bv * dv, bu * pu + bv * pv
     a0 = -int(np.ceil(np.hypot(w, h) / 2)) - 2
     a1 = int(np.ceil(ca.max())) + 2
@@ -75,15 +75,14 @@ def cast_shadow_near(height_mm: np.ndarray, position_mm: np.ndarray, *,
     lx, ly, lz = (float(c) for c in position_mm)
     if lz <= 0:
         return np.ones((h, w), bool)
-    if not np.any(height_mm):
+    hf = np.ascontiguousarray(height_mm, dtype=np.float32)
+    box = _relief_box(hf)
+    if box is None:
         return np.zeros((h, w), bool)
     cu, cv = (w - 1) / 2, (h - 1) / 2
     fu, fv = cu + lx / mm_per_px, cv - ly / mm_per_px      # foot point, px
-    hf = np.ascontiguousarray(height_mm, dtype=np.float32)
     # shadows start at the relief's bounding box and run out to the frame's far corner
-    rows = np.flatnonzero(np.any(hf != 0, axis=1))
-    cols = np.flatnonzero(np.any(hf != 0, axis=0))
-    bx0, bx1, by0, by1 = cols[0] - 1.0, cols[-1] + 1.0, rows[0] - 1.0, rows[-1] + 1.0
+    bx0, bx1, by0, by1 = box[0] - 1.0, box[1] + 1.0, box[2] - 1.0, box[3] + 1.0
     box = np.array([[bx0, by0], [bx1, by0], [bx0, by1], [bx1, by1]]) - [fu, fv]
     frame = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]])
     rho_max = float(np.hypot(*(frame - [fu, fv]).T).max()) + 2
@@ -125,6 +124,17 @@ def cast_shadow_near(height_mm: np.ndarray, position_mm: np.ndarray, *,
     own = (np.float32(lz) - hf) / dist
     # compare as heights: (own − hz) · ρ is how far the blocker rises above the ray
     return (own - hz) * dist > EPS_MM
+
+
+def _relief_box(hf: np.ndarray) -> tuple[int, int, int, int] | None:
+    """Inclusive pixel bounds ``(col0, col1, row0, row1)`` of the non-zero heights, or None
+    where the height map is flat."""
+    raised = hf != 0
+    rows = np.flatnonzero(np.any(raised, axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(np.any(raised, axis=0))
+    return int(cols[0]), int(cols[-1]), int(rows[0]), int(rows[-1])
 
 
 def _wrap(a):
