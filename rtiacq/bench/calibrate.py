@@ -72,8 +72,9 @@ def _peer_lights(folder: Path):
     info = folder / "output" / "info.json"
     rel = folder / ".relight"
     if rel.is_file():
-        doc = json.loads(rel.read_text())
-        return "relight", np.array([[im["direction"][k] for k in "xyz"] for im in doc["images"]])
+        from rtiacq.core.relight_project import read_relight_project
+
+        return "relight", read_relight_project(rel).directions()
     if info.is_file():
         return "info.json", np.array(json.loads(info.read_text())["lights"]).reshape(-1, 3)
     return None, None
