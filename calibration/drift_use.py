@@ -77,26 +77,32 @@ def _sphere_shift(native: np.ndarray, ref_grad: np.ndarray, frame: int) -> np.nd
     return np.array([du, dv])
 
 
+def _rim_reference(scan: StackScan, sphere: Sphere) -> tuple[np.ndarray, np.ndarray]:
+    """A sphere's native crop of every frame and the gradient image of their median."""
+    from calibration.spheres import stack_median
+
+    native = scan.crop_stack(crop_box(sphere.center_px, sphere.radius_px, scan.size_px,
+                                      margin=1.3))
+    return native, _grad(stack_median(native))
+
+
 def verify_shifts(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
                    threshold_px: float) -> tuple[np.ndarray, int]:
     """Keep a frame's shift only when it exceeds the threshold and the spheres moved by it
     too (within 0.15 px + 10 %, and by more than the threshold themselves); shifts over
     3 px are kept as measured; all others are set to zero (the dead band applies per
     frame)."""
-    from calibration.spheres import stack_median
-
     out = shifts.copy()
     rejected = 0
     mag = np.hypot(shifts[:, 0], shifts[:, 1])
-    crops = []
-    for s in spheres:
-        native = scan.crop_stack(crop_box(s.center_px, s.radius_px, scan.size_px, margin=1.3))
-        crops.append((native, _grad(stack_median(native))))
     out[mag <= threshold_px] = 0.0
     # a drift this large cannot be the light-dependent bias of the scene measurement (≤ 1.4
     # px measured on the simulated relief); the rim check against the stack median would
     # fail anyway (the median of a drifting stack is smeared), so it is trusted as measured
-    for i in np.nonzero((mag > threshold_px) & (mag <= _TRUSTED_DRIFT_PX))[0]:
+    check = np.nonzero((mag > threshold_px) & (mag <= _TRUSTED_DRIFT_PX))[0]
+    # the rims' references (stack medians) are only needed when some frame is checked
+    crops = [_rim_reference(scan, s) for s in spheres] if check.size else []
+    for i in check:
         seen = np.median([_sphere_shift(nat, ref, int(i)) for nat, ref in crops], axis=0)
         if (np.hypot(*(seen - shifts[i])) > 0.15 + 0.1 * mag[i]
                 or np.hypot(*seen) <= threshold_px):
