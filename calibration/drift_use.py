@@ -204,9 +204,8 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
     u0, v0, rw, rh, keep = _refine_region(scan, spheres, window_px, m)
     if rw < 32 or keep.mean() < 0.3:
         return None
-    crops = [np.ascontiguousarray(scan.to_linear(scan.gray[i, v0 - m:v0 + rh + m,
-                                                           u0 - m:u0 + rw + m]))
-             for i in idx]
+    box = (u0 - m, v0 - m, u0 + rw + m, v0 + rh + m)
+    crops = [scan.crop_linear(int(i), box) for i in idx]
     out = np.asarray(shifts, np.float64).copy()
     start = out[idx] - out[0]
     for _ in range(2):  # the prediction improves once the far-off frames are re-started
