@@ -26,6 +26,7 @@ from simulators.scene.spheres import (
     crop_means,
     led_half_angle,
     led_hits,
+    mirror_normal,
     splat,
     subsample_grid,
 )
@@ -193,24 +194,8 @@ def sphere_pixels(cam: Pinhole, s: SphereGeom, uu: np.ndarray, vv: np.ndarray):
 def mirror_point(cam: Pinhole, s: SphereGeom, leds: Leds, i: int):
     """Mirror point of LED i's centre: ((u, v), direction to the LED, normal)."""
     r_mm = float(s.center_mm[2])
-    c = s.center_mm
-    ldir = leds.directions[i].copy()
-    vdir = (cam.origin - c) / np.linalg.norm(cam.origin - c)
-    h = (ldir + vdir) / np.linalg.norm(ldir + vdir)
-    for _ in range(500):
-        p = c + r_mm * h
-        if leds.near:
-            ldir = (leds.positions_mm[i] - p) / np.linalg.norm(leds.positions_mm[i] - p)
-        vdir = (cam.origin - p) / np.linalg.norm(cam.origin - p)
-        h_new = (ldir + vdir) / np.linalg.norm(ldir + vdir)
-        done = np.abs(h_new - h).max() < 1e-14
-        h = h_new
-        if done:
-            break
-    p = c + r_mm * h
-    if leds.near:
-        ldir = (leds.positions_mm[i] - p) / np.linalg.norm(leds.positions_mm[i] - p)
-    uv = cam.project(p)
+    h, ldir = mirror_normal(leds, i, s.center_mm, r_mm, eye_mm=cam.origin)
+    uv = cam.project(s.center_mm + r_mm * h)
     return (float(uv[0]), float(uv[1])), ldir, h
 
 

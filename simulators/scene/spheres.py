@@ -127,12 +127,46 @@ def sphere_pixels(sph: SphereGeom, uu: np.ndarray, vv: np.ndarray
     return inside, sph.center_mm + sph.center_mm[2] * ns, ns
 
 
+def mirror_normal(leds: Leds, i: int, centre_mm: np.ndarray, radius_mm: float, *,
+                  eye_mm: np.ndarray | None = None, max_iter: int = 500
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The mirror normal of LED i's centre on a sphere and the direction to the LED there.
+
+    ``h = normalize(l(p) + v(p))`` at ``p = c + r h``, iterated to convergence
+    (|Δh| < 1e-14, at most ``max_iter`` steps) where the light (near LEDs) or the view (a
+    pinhole at ``eye_mm``; None: orthographic, v = (0, 0, 1)) depends on the point.
+    Returns (h, l) (3,) float64.
+    """
+    def toward(target, p):
+        return (target - p) / np.linalg.norm(target - p)
+
+    pos = leds.positions_mm[i] if leds.near else None
+    ldir = leds.directions[i].copy()
+    vdir = VIEW if eye_mm is None else toward(eye_mm, centre_mm)
+    h = (ldir + vdir) / np.linalg.norm(ldir + vdir)
+    if pos is None and eye_mm is None:
+        return h, ldir
+    for _ in range(max_iter):
+        p = centre_mm + radius_mm * h
+        if pos is not None:
+            ldir = toward(pos, p)
+        if eye_mm is not None:
+            vdir = toward(eye_mm, p)
+        h_new = (ldir + vdir) / np.linalg.norm(ldir + vdir)
+        done = np.abs(h_new - h).max() < 1e-14
+        h = h_new
+        if done:
+            break
+    if pos is not None:
+        ldir = toward(pos, centre_mm + radius_mm * h)
+    return h, ldir
+
+
 def mirror_point(sph: SphereGeom, leds: Leds, i: int, *, mm_per_px: float
                  ) -> tuple[tuple[float, float], np.ndarray, np.ndarray]:
     """Analytic mirror point of LED i's centre on a sphere (orthographic view).
 
-    The mirror normal is the half vector ``h = normalize(l + v)``; for near lights ``l``
-    depends on the point and is iterated to convergence (|Δh| < 1e-14).
+    The mirror normal is the half vector ``h = normalize(l + v)`` (:func:`mirror_normal`).
 
     Returns
     -------
@@ -140,21 +174,7 @@ def mirror_point(sph: SphereGeom, leds: Leds, i: int, *, mm_per_px: float
     direction : (3,) unit vector from the mirror point to the LED centre.
     normal : (3,) the mirror normal h.
     """
-    r_mm = sph.radius_px * mm_per_px
-    ldir = leds.directions[i].copy()
-    h = (ldir + VIEW) / np.linalg.norm(ldir + VIEW)
-    if leds.near:
-        pos = leds.positions_mm[i]
-        for _ in range(200):
-            p = sph.center_mm + r_mm * h
-            ldir = (pos - p) / np.linalg.norm(pos - p)
-            h_new = (ldir + VIEW) / np.linalg.norm(ldir + VIEW)
-            done = np.abs(h_new - h).max() < 1e-14
-            h = h_new
-            if done:
-                break
-        p = sph.center_mm + r_mm * h
-        ldir = (pos - p) / np.linalg.norm(pos - p)
+    h, ldir = mirror_normal(leds, i, sph.center_mm, sph.radius_px * mm_per_px, max_iter=200)
     u = sph.center_px[0] + sph.radius_px * h[0]
     v = sph.center_px[1] - sph.radius_px * h[1]
     return (float(u), float(v)), ldir, h
