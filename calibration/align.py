@@ -201,14 +201,6 @@ class DriftEstimator:
                 pairs.add((a, b))
         return np.array(sorted(pairs), dtype=int)
 
-    def _pair_shift(self, i: int, j: int) -> tuple[float, float, float]:
-        """Shift of frame j's content against frame i's (full-resolution px), response."""
-        spec = self._spectra
-        for k in (i, j):
-            if spec[k] is None:
-                spec[k] = spectrum(self._crops[k], self._cwin)
-        return pair_shift(spec[i], spec[j], self._crops[i].shape)
-
     def solve(self, *, directions: np.ndarray | None = None) -> DriftResult:
         """Drift of every added frame relative to the first.
 
@@ -227,8 +219,11 @@ class DriftEstimator:
         if n == 0:
             raise ValueError("no frames added")
         pairs = self._choose_pairs()
-        self._spectra: list[np.ndarray | None] = [None] * n
-        meas = np.array([self._pair_shift(int(i), int(j)) for i, j in pairs]).reshape(-1, 3)
+        # every frame is in some pair (the spanning tree): each crop's spectrum once
+        spec = [spectrum(c, self._cwin) for c in self._crops] if len(pairs) else []
+        shape = self._crops[0].shape
+        # (du, dv, response) of frame j's content against frame i's, full-resolution px
+        meas = np.array([pair_shift(spec[i], spec[j], shape) for i, j in pairs]).reshape(-1, 3)
         d, resp = meas[:, :2], np.clip(meas[:, 2], 1e-3, None)
         shifts = np.zeros((n, 2))
         resid = np.zeros(n)
