@@ -16,6 +16,7 @@ from rtiacq.core.lightfield import LightField
 def with_dark_frame(names, paths, reader, encoding, dark):
     """Drop the dark frame from the stack (when it is one of the frames) and subtract it,
     in linear light, from every frame the reader returns."""
+    from calibration.intensity import subtract_dark
     from rtiacq.core.colour import linear_to_srgb
     from rtiacq.core.imageio import read_image, to_float
 
@@ -35,7 +36,7 @@ def with_dark_frame(names, paths, reader, encoding, dark):
         if a.shape != d.shape:
             raise CalibrationError(f"dark frame {dp.name} is {d.shape[1]}x{d.shape[0]}, the "
                                    f"frames {a.shape[1]}x{a.shape[0]}", path=dp)
-        x = np.clip(to_float(a, encoding) - d_lin, 0.0, 1.0)
+        x = subtract_dark(to_float(a, encoding), d_lin)  # both in [0, 1]: so is x
         if encoding == "srgb":
             x = linear_to_srgb(x)
         return np.round(x * full).astype(a.dtype)
