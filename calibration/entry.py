@@ -29,6 +29,7 @@ from calibration.near import (
 )
 from calibration.per_sphere import sphere_directions, sphere_highlights
 from calibration.reflection import focal_px_from_mm
+from calibration.register import warps_from_shifts
 from calibration.scan import scan_frames
 from calibration.spheres import (
     Sphere,
@@ -258,7 +259,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
             if not np.any(shifts):
                 alignment.update(applied=False, model=None, warps=None)
             else:
-                alignment["warps"] = [[[1.0, 0.0, -du], [0.0, 1.0, -dv]] for du, dv in shifts]
+                alignment["warps"] = warps_from_shifts(shifts).tolist()
                 if not opt.spheres and np.abs(graph_raw).max() > _SMEAR_PX:
                     # the drift smears the rims in the stack statistics: find the spheres
                     # again on the stack seen registered by the measured drift
