@@ -40,7 +40,7 @@ from calibration.spheres import (
     saturated_everywhere,
 )
 from calibration.vet import drop_rejected, rejection_summary
-from rtiacq.core.errors import CalibrationError
+from rtiacq.core.errors import CalibrationError, InputError
 from rtiacq.core.lightfield import LightField
 
 # a drift above this (px) smears the spheres' rims in the stack statistics: they are
@@ -144,6 +144,14 @@ class _Timer:
         return t
 
 
+def _check_white_regions(regions, size_px: tuple[int, int]) -> None:
+    w, h = size_px
+    for u, v, rw, rh in regions:
+        if u < 0 or v < 0 or u + rw > w or v + rh > h:
+            raise InputError(f"--white-region {u},{v},{rw},{rh} reaches outside the {w}x{h} "
+                             f"frames; give x,y,w,h inside them")
+
+
 def calibrate(mlic, options: CalibrationOptions | None = None, *, out=None,
               lp=None, space: str = "auto", report: bool = True,
               progress=None) -> CalibrationResult:
@@ -208,6 +216,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     if n < 2:
         raise CalibrationError(f"{n} frame(s): calibration needs a stack of frames")
     scan = scan_frames(reader, n, encoding=encoding, names=names, progress=progress)
+    _check_white_regions(opt.white_regions, scan.size_px)
     steps.append(Step("decode", True, f"{n} frames {scan.size_px[0]}x{scan.size_px[1]} "
                       f"{encoding}, one pass; statistics at 1/{scan.scale}", tick()))
 

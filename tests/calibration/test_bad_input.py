@@ -147,3 +147,11 @@ def test_dark_frame_is_left_out_and_subtracted(sim, tmp_path, capsys):
     est = np.array([lt["direction"] for lt in doc["lights"]])
     err = np.degrees(np.arccos(np.clip((est * true).sum(1), -1, 1)))
     assert err.mean() <= 0.3
+
+
+def test_white_region_outside_the_frames(sim, tmp_path, capsys):
+    out = tmp_path / "cal"
+    rc, err = _run(capsys, sim / "frames", "--out", out, "--white-region", "10,10,5000,20")
+    assert rc == 2 and len(err) == 1
+    assert "--white-region 10,10,5000,20" in err[0] and "outside" in err[0]
+    _nothing_written(out)
