@@ -173,8 +173,9 @@ def test_coin_circles_match_the_disc_seen_in_a_lit_frame(coin, coin_result):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=False, reason="the reference's circles are not the spheres' "
-                   "outlines: small glass (transparent) balls, a dark inner disc inside a "
-                   "larger glass outline (r ~120 px). Relight's circles (from its sphere_N.png "
+                   "outlines: small clear glass balls (each frame shows two highlights per "
+                   "ball, a front reflection and a refracted one), a dark inner disc inside "
+                   "a larger glass outline (r ~120 px). Relight's circles (from its sphere_N.png "
                    "inner boxes) are (337, 1495) r 86.2 and (4403, 1601) r 64.0 px; ours "
                    "(335.1, 1480.5) r 83.4 and (4419.0, 1589.5) r 60.1. In single frames lit "
                    "at grazing, where the disc stands dark against the bright felt, the disc "
