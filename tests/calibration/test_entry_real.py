@@ -226,3 +226,18 @@ def test_marble_default_options_calibrate_every_frame(marble):
     assert res.spheres[0].fit_rms_px <= 2.0
     ref = _relight_dirs(marble)
     _report("marble, default options", angle_deg(res.lights.directions, ref), ref)
+    # the reference carries that drift: Relight's own highlights measured against its circle
+    # moved with the marble (by the shifts applied) give other directions; measured 0.79°
+    # mean, max 3.3° over the lights ≥ 10° (0.29° with the fixed circle), about the
+    # tolerance of the agreement target
+    from calibration.reflection import directions_orthographic
+
+    rel = json.loads((marble / ".relight").read_text())["spheres"][0]
+    hl, c, r = np.array(rel["lights"]), np.array(rel["center"]), rel["radius"]
+    assert _report("Relight's rule vs .relight", angle_deg(
+        directions_orthographic(c, r, hl), ref), ref) <= 0.6
+    moved = -np.array(res.alignment["warps"])[:, :, 2]  # the marble's drift in each frame
+    followed = np.array([directions_orthographic(c + d, r, h[None])[0]
+                         for d, h in zip(moved, hl, strict=True)])
+    assert _report("Relight's rule, circle moved with the marble",
+                   angle_deg(followed, ref), ref) >= 0.5
