@@ -125,7 +125,8 @@ class LightField:
         """
         wu = _matrix(np.asarray(self.grid_u, np.float64), np.arange(width, dtype=np.float64))
         wv = _matrix(np.asarray(self.grid_v, np.float64), np.arange(v0, v1, dtype=np.float64))
-        d = np.einsum("rg,ghc,wh->rwc", wv, self.directions[frame_index].astype(np.float64), wu)
+        d = np.einsum("rg,ghc,wh->rwc", wv, self.directions[frame_index].astype(np.float64), wu,
+                      optimize=True)
         k = wv @ self.intensity[frame_index].astype(np.float64) @ wu.T
         return _unit(d).astype(np.float32), k.astype(np.float32)
 
