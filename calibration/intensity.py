@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from rtiacq.core.geometry import uv_to_xy
+from rtiacq.core.stack_corrections import subtract_dark  # the one copy, shared with readers
 
 __all__ = [
     "emission_factors",
@@ -156,34 +157,3 @@ def _bilinear_at(k: np.ndarray, gu: np.ndarray, gv: np.ndarray, u: float, v: flo
     top = k[:, iv, iu] * (1 - fu) + k[:, iv, iu + 1] * fu
     bot = k[:, iv + 1, iu] * (1 - fu) + k[:, iv + 1, iu + 1] * fu
     return top * (1 - fv) + bot * fv
-
-
-def subtract_dark(frame: np.ndarray, dark: np.ndarray, *, exposure_ratio: float = 1.0,
-                  clamp: bool = True) -> np.ndarray:
-    """Remove a dark/ambient frame: ``frame − exposure_ratio · dark`` (CALIBRATION.md §2.1).
-
-    Parameters
-    ----------
-    frame, dark : (H, W) or (H, W, 3) float arrays, linear, same shape
-    exposure_ratio : float
-        ``t_frame / t_dark`` when the exposures differ.
-    clamp : bool
-        Clip negative results to 0 (leave False while more corrections follow).
-
-    Returns
-    -------
-    float32 array, same shape
-
-    Raises
-    ------
-    ValueError
-        Shapes differ.
-    """
-    f = np.asarray(frame, np.float32)
-    d = np.asarray(dark, np.float32)
-    if f.shape != d.shape:
-        raise ValueError(f"dark frame shape {d.shape} differs from the frame's {f.shape}")
-    out = f - np.float32(exposure_ratio) * d
-    if clamp:
-        np.maximum(out, np.float32(0), out=out)
-    return out

@@ -126,9 +126,12 @@ class MLIC:
         paths = found.frame_paths
         w, h = found.size_px
         first = read_image(paths[0], space=space, raw_wb=raw_wb)
+        corr = _corrections(found, dir)
+        # corrected frames are kept as 16-bit linear (the corrections work in linear light)
+        dtype = np.dtype(np.uint16) if corr is not None else first.pixels.dtype
         shape = (len(paths), h, w, 3)
-        nbytes = int(np.prod(shape)) * first.pixels.dtype.itemsize
-        store = FrameStore(shape, first.pixels.dtype, on_disk=nbytes > memory_budget_mb * 2**20,
+        nbytes = int(np.prod(shape)) * dtype.itemsize
+        store = FrameStore(shape, dtype, on_disk=nbytes > memory_budget_mb * 2**20,
                        cache_dir=cache_dir)
         try:
             for i, (p, d) in enumerate(zip(paths, _decode_ahead(paths, first, space, raw_wb),
@@ -141,7 +144,11 @@ class MLIC:
                     raise InputError(f"{p.name} is {d.pixels.dtype}/{d.encoding} but "
                                      f"{paths[0].name} is {first.pixels.dtype}/"
                                      f"{first.encoding}; use one depth for the stack", path=p)
-                store.put(i, d.pixels, adopt=True)
+                if corr is None:
+                    store.put(i, d.pixels, adopt=True)
+                else:
+                    lin = corr.apply(to_float(d.pixels, d.encoding, space="linear"), p.name)
+                    store.put(i, np.rint(lin * 65535.0).astype(np.uint16), adopt=True)
         except BaseException:
             store.close()
             raise
@@ -153,12 +160,25 @@ class MLIC:
         if found.lightfield_path is not None:
             lf = _lightfield_for(read_lightfield(found.lightfield_path), frames,
                                  found.lightfield_path)
+            stack = (found.calibration or {}).get("stack") or {}
+            if stack.get("written") and "intensity" in (stack.get("corrections") or []):
+                # the written frames are already divided by it: nothing left to divide
+                lf = LightField(lf.frames, lf.grid_u, lf.grid_v, lf.directions,
+                                np.ones_like(lf.intensity))
         meta = {"source": "folder", "folder": str(found.folder),
                 "lp": None if found.lp_path is None else str(found.lp_path),
                 "matched_by": found.matched_by, "ignored": [str(p) for p in found.ignored],
                 "notes": list(found.notes), "calibration": found.calibration,
                 "cache": None if store.path is None else str(store.path)}
-        return cls(frames, store, encoding=first.encoding, lightfield=lf, metadata=meta)
+        mask = None
+        if corr is not None:
+            meta["notes"].append(f"applied the calibration's {' and '.join(corr.listed)} "
+                                 f"in linear light (16-bit linear stack)")
+            meta["corrections"] = corr.listed
+            if corr.warps:
+                mask = corr.valid_mask((w, h))
+        return cls(frames, store, encoding="linear" if corr is not None else first.encoding,
+                   lightfield=lf, mask=mask, metadata=meta)
 
     # ------------------------------------------------------------ access
 
@@ -291,6 +311,17 @@ def _decode_ahead(paths: Sequence[Path], first, space: str, raw_wb, *, ahead: in
             yield d
 
 
+def _corrections(found, root):
+    """The dark frame and registration a calibrated folder still asks for (or None)."""
+    if found.calibration is None:
+        return None
+    from rtiacq.core.imageio import read_float
+    from rtiacq.core.stack_corrections import corrections_from_calibration
+
+    return corrections_from_calibration(found.calibration, Path(root), found.folder,
+                                        read_linear=lambda p: read_float(p, space="linear"))
+
+
 def _unit_rows(directions: np.ndarray | None, n: int) -> np.ndarray | None:
     if directions is None:
         return None
@@ -304,11 +335,17 @@ def _unit_rows(directions: np.ndarray | None, n: int) -> np.ndarray | None:
 
 
 def _lightfield_for(lf: LightField, frames: list[Frame], path: Path) -> LightField:
-    """Reorder a light field to the frames (matched by name, case-insensitive)."""
+    """Reorder a light field to the frames (matched by name, case-insensitive, else by stem:
+    a written corrected stack keeps the stems as PNG)."""
+    from rtiacq.core.lp import base_stem
+
     index = {name.casefold(): k for k, name in enumerate(lf.frames)}
+    stems = {base_stem(name): k for k, name in enumerate(lf.frames)}
+    if len(stems) != len(lf.frames):
+        stems = {}
     order = []
     for f in frames:
-        k = index.get(f.name.casefold())
+        k = index.get(f.name.casefold(), stems.get(base_stem(f.name)))
         if k is None:
             raise InputError(f"light field has no entry for frame {f.name}; recalibrate",
                              path=path)
