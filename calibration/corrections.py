@@ -15,7 +15,8 @@ from rtiacq.core.lightfield import LightField
 
 def with_dark_frame(names, paths, reader, encoding, dark):
     """Drop the dark frame from the stack (when it is one of the frames) and subtract it,
-    in linear light, from every frame the reader returns."""
+    in linear light, from every frame the reader returns. Returns (names, paths, reader,
+    the dark frame's path)."""
     from calibration.intensity import subtract_dark
     from rtiacq.core.colour import linear_to_srgb
     from rtiacq.core.imageio import read_image, to_float
@@ -41,7 +42,7 @@ def with_dark_frame(names, paths, reader, encoding, dark):
             x = linear_to_srgb(x)
         return np.round(x * full).astype(a.dtype)
 
-    return [names[i] for i in keep], [paths[i] for i in keep], sub_reader, dp.name
+    return [names[i] for i in keep], [paths[i] for i in keep], sub_reader, dp
 
 
 def auto_white(scan: StackScan, spheres: list[Sphere], finder) -> list[tuple]:

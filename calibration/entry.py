@@ -66,6 +66,7 @@ class CalibrationOptions:
     white: str = "none"
     white_regions: tuple[tuple[int, int, int, int], ...] = ()
     dark_frame: str | None = None
+    write_stack: bool = False
 
 
 @dataclass(frozen=True)
@@ -189,8 +190,30 @@ def calibrate(mlic, options: CalibrationOptions | None = None, *, out=None,
 
         if input_folder is None:
             input_folder = str(Path(res.frame_paths[0]).parent)
-        write_calibration(res, out, input_folder=input_folder, lp_path=lp_used, report=report)
+        writer = _stack_writer(mlic, res) if opt.write_stack else None
+        write_calibration(res, out, input_folder=input_folder, lp_path=lp_used, report=report,
+                          stack_writer=writer)
     return res
+
+
+def _stack_writer(source, res: CalibrationResult):
+    """``folder -> stack document``: the frames decoded again and corrected (--write-stack)."""
+    from calibration.stack_output import write_corrected_stack
+    from rtiacq.core.imageio import read_float, to_float
+    from rtiacq.core.stack_corrections import FrameCorrections
+
+    names, _paths, reader, encoding = _frame_source(source)
+    index = {nm: k for k, nm in enumerate(names)}
+    dark_path = res.intensity.get("dark_frame_path")
+    corr = FrameCorrections.build(res.frames, res.alignment.get("warps"),
+                                  None if dark_path is None else read_float(dark_path),
+                                  res.intensity.get("dark_frame"))
+
+    def read_linear(i: int) -> np.ndarray:
+        return to_float(reader(index[res.frames[i]]), encoding, space="linear")
+
+    return lambda folder: write_corrected_stack(folder, res.frames, read_linear, corr,
+                                                res.lightfield)
 
 
 def _calibrate(mlic, opt: CalibrationOptions, *, progress=None) -> CalibrationResult:
@@ -208,10 +231,11 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     notes: list[str] = []
     tick = _Timer()
     names, paths, reader, encoding = _frame_source(mlic)
-    dark_name = None
+    dark_name = dark_path = None
     if opt.dark_frame:
-        names, paths, reader, dark_name = with_dark_frame(names, paths, reader, encoding,
-                                                     opt.dark_frame)
+        names, paths, reader, dark_path = with_dark_frame(names, paths, reader, encoding,
+                                                          opt.dark_frame)
+        dark_name = dark_path.name
     n = len(names)
     if n < 2:
         raise CalibrationError(f"{n} frame(s): calibration needs a stack of frames")
@@ -416,7 +440,8 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
                       f"{dark_name} subtracted in linear light from every frame before any "
                       "measurement" if dark_name else "no dark frame given (--dark)", 0.0))
     intensity = {"flat_field": flat_doc, "inverse_square": model.chosen == "near",
-                 "dark_frame": dark_name}
+                 "dark_frame": dark_name,
+                 "dark_frame_path": None if dark_path is None else str(Path(dark_path).resolve())}
     return CalibrationResult(
         frames=names, frame_paths=paths, size_px=scan.size_px, spheres=spheres,
         highlights=all_hl, sphere_directions=dirs, sphere_uncertainty_deg=unc, lights=fused,

@@ -36,14 +36,27 @@ def _num(x: float, nd: int = 4) -> float | None:
     return None if x is None or not np.isfinite(x) else round(float(x), nd)
 
 
+def _relative_to(path: str, out_dir: Path) -> str:
+    """``path`` relative to the output folder when it can be (the folder stays movable with
+    its input), else absolute."""
+    p = Path(path).resolve()
+    try:
+        return os.path.relpath(p, Path(out_dir).resolve())
+    except ValueError:
+        return str(p)
+
+
+def _relative_dark(intensity: dict, out_dir: Path) -> dict:
+    doc = dict(intensity)
+    if doc.get("dark_frame_path"):
+        doc["dark_frame_path"] = _relative_to(doc["dark_frame_path"], out_dir)
+    return doc
+
+
 def calibration_document(res: CalibrationResult, out_dir: Path, *, input_folder: str,
                          lp_path: str | None = None) -> dict:
     """The ``calibration.json`` document (INTERFACES.md §3)."""
-    folder = Path(input_folder).resolve()
-    try:
-        rel = os.path.relpath(folder, Path(out_dir).resolve())
-    except ValueError:
-        rel = str(folder)
+    rel = _relative_to(input_folder, out_dir)
     frames = [{"name": n, "sha256": _sha256(p), "size_px": list(res.size_px)}
               for n, p in zip(res.frames, res.frame_paths, strict=True)]
     spheres = [{"id": s.id, "center_px": [round(s.center_px[0], 4), round(s.center_px[1], 4)],
@@ -95,7 +108,7 @@ def calibration_document(res: CalibrationResult, out_dir: Path, *, input_folder:
                         "disagreement_deg": _num(res.model.disagreement_deg)
                         if res.model.disagreement_deg is not None else None},
         "alignment": res.alignment,
-        "intensity": res.intensity,
+        "intensity": _relative_dark(res.intensity, out_dir),
         "stack": {"written": False, "folder": "frames", "space": "linear", "corrections": []},
         "no_light": res.no_light,
         "least_certain_frames": res.disagreement,
@@ -107,11 +120,12 @@ def calibration_document(res: CalibrationResult, out_dir: Path, *, input_folder:
 
 def write_calibration(res: CalibrationResult, out_dir: str | os.PathLike, *,
                       input_folder: str, lp_path: str | None = None,
-                      report: bool = True) -> Path:
+                      report: bool = True, stack_writer=None) -> Path:
     """Write every output of INTERFACES.md §3 into ``out_dir`` atomically.
 
-    Returns the final folder. An existing folder is replaced only when the new one is
-    complete.
+    ``stack_writer``: optional ``folder -> stack document`` that writes the corrected frames
+    (``--write-stack``) into ``OUT/frames``. Returns the final folder. An existing folder is
+    replaced only when the new one is complete.
     """
     out = Path(out_dir)
     with atomic_dir(out) as tmp:
@@ -124,5 +138,7 @@ def write_calibration(res: CalibrationResult, out_dir: str | os.PathLike, *,
             from calibration.report import write_report
 
             write_report(res, tmp / "report")
+        if stack_writer is not None:
+            doc["stack"] = stack_writer(tmp / "frames")
         write_json(tmp / "calibration.json", doc)
     return out

@@ -18,26 +18,43 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="output folder (default: DIR/calibrated)")
     p.add_argument("--spheres", default="auto",
                    help="auto (default), a SPHERES.json or a RelightLab .relight project")
-    p.add_argument("--sphere-type", choices=["black", "chrome"], default="black")
-    p.add_argument("--focal", type=float, default=None, metavar="MM")
-    p.add_argument("--sensor-width", type=float, default=None, metavar="MM")
+    p.add_argument("--sphere-type", choices=["black", "chrome"], default="black",
+                   help="what the spheres are made of (default black)")
+    p.add_argument("--focal", type=float, default=None, metavar="MM",
+                   help="lens focal length; with --sensor-width, reflections use the pinhole "
+                   "camera instead of the orthographic one")
+    p.add_argument("--sensor-width", type=float, default=None, metavar="MM",
+                   help="sensor width, for --focal")
     p.add_argument("--light-model", choices=["auto", "directional", "near", "affine"],
-                   default="auto")
-    p.add_argument("--dome-radius", type=float, default=None, metavar="MM")
-    p.add_argument("--mm-per-px", type=float, default=None, metavar="F")
-    p.add_argument("--white", choices=["auto", "none", "patches"], default="none")
-    p.add_argument("--white-region", action="append", default=[], metavar="x,y,w,h")
+                   default="auto", help="auto (default): near when the spheres disagree "
+                   "beyond their uncertainties, else directional; near needs 2 spheres, "
+                   "affine 3")
+    p.add_argument("--dome-radius", type=float, default=None, metavar="MM",
+                   help="dome radius, to give near-light positions in mm")
+    p.add_argument("--mm-per-px", type=float, default=None, metavar="F",
+                   help="scale on the base plane, to give near-light positions in mm")
+    p.add_argument("--white", choices=["auto", "none", "patches"], default="none",
+                   help="flat field from matte white references: auto or patches finds them, "
+                   "none (default) skips it unless --white-region is given")
+    p.add_argument("--white-region", action="append", default=[], metavar="x,y,w,h",
+                   help="a white reference rectangle in pixels (repeatable)")
     p.add_argument("--white-frames", default=None, metavar="DIR",
                    help="separate white-target frames (not available yet)")
-    p.add_argument("--dark", default=None, metavar="FRAME")
+    p.add_argument("--dark", default=None, metavar="FRAME",
+                   help="dark/ambient frame (a path, or a frame's name in DIR), subtracted in "
+                   "linear light from every frame")
     p.add_argument("--align", choices=["auto", "off", "translation", "affine"], default="auto",
                    help="auto: measure the drift and undo the shifts above 0.25 px that the "
                    "spheres' rims confirm (translation and affine do the same for now); off")
     p.add_argument("--lp", default=None, help="light file naming the frames (optional)")
     p.add_argument("--write-stack", action="store_true",
-                   help="also write the corrected frames (not available yet)")
-    p.add_argument("--report", dest="report", action="store_true", default=True)
-    p.add_argument("--no-report", dest="report", action="store_false")
+                   help="also write the corrected frames to OUT/frames/ (16-bit linear PNG: "
+                   "dark frame, registration and intensity applied); without it later stages "
+                   "apply the same corrections when they read OUT")
+    p.add_argument("--report", dest="report", action="store_true", default=True,
+                   help="write report/ (default): an overlay per sphere and the light map")
+    p.add_argument("--no-report", dest="report", action="store_false",
+                   help="skip report/")
     add_input_options(p)
     add_output_options(p)
     return p
@@ -62,8 +79,6 @@ def run(args: argparse.Namespace) -> int:
     if not folder.is_dir():
         raise InputError("input folder not found", path=folder)
     out = Path(args.out) if args.out else folder / "calibrated"
-    if args.write_stack:
-        raise InputError("--write-stack is not available yet; run without it")
     if args.white_frames:
         raise InputError("--white-frames is not available yet; use --white-region x,y,w,h")
     spheres = None
@@ -75,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
                              dome_radius_mm=args.dome_radius, mm_per_px=args.mm_per_px,
                              align=args.align, white=args.white,
                              white_regions=tuple(_rect(r) for r in args.white_region),
-                             dark_frame=args.dark)
+                             dark_frame=args.dark, write_stack=args.write_stack)
     res = calibrate(folder, opt, out=out, lp=args.lp, space=args.input_space,
                     report=args.report)
     lit = len(res.frames) - len(res.no_light)
@@ -87,6 +102,8 @@ def run(args: argparse.Namespace) -> int:
     rep.say(f"  lights: {lit} of {len(res.frames)} frames"
             + (f"; no light for {', '.join(res.no_light)}" if res.no_light else ""))
     rep.say(f"  model: {res.model.chosen} — {res.model.reason}")
+    if args.write_stack:
+        rep.say(f"  corrected frames (16-bit linear PNG) → {out / 'frames'}")
     for st in res.steps:
         rep.detail(f"  {'done' if st.done else 'skip'} {st.name}: {st.reason} "
                    f"({st.seconds:.2f} s)")
