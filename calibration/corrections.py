@@ -64,11 +64,14 @@ def auto_white(scan: StackScan, spheres: list[Sphere], finder) -> list[tuple]:
 
 
 def flat_field_step(scan: StackScan, opt, lf: LightField, positions, directions: np.ndarray,
-                    spheres=()) -> tuple[dict | None, LightField, bool, str]:
-    """Flat field from white references (calibration.flatfield), into ``lf.intensity``.
+                    spheres=(), dark_path=None) -> tuple[dict | None, LightField, bool, str]:
+    """Flat field from white references (calibration.flatfield, or separate white-target
+    frames: calibration.white_frames), into ``lf.intensity``.
 
     Returns (document for calibration.json or None, light field, done, reason).
     """
+    if opt.white_frames:
+        return _white_frames_step(scan, opt, lf, dark_path)
     rects = [tuple(int(x) for x in r) for r in opt.white_regions]
     if not rects and opt.white in ("auto", "patches"):
         try:
@@ -108,3 +111,18 @@ def flat_field_step(scan: StackScan, opt, lf: LightField, positions, directions:
               f"({flat.n_rejected} rejected), residual RMS {flat.residual_rms:.4f}")
     return ({"regions_px": [list(r) for r in rects], "residual_rms": flat.residual_rms,
              "vignetting_focal_px": flat.focal_px, "samples": flat.n_samples}, lf, True, reason)
+
+
+def _white_frames_step(scan: StackScan, opt, lf: LightField, dark_path):
+    from calibration.white_frames import intensity_from_white_frames, match_white_frames
+    from rtiacq.core.imageio import read_float
+
+    paths, how = match_white_frames(opt.white_frames, list(lf.frames))
+    dark = None if dark_path is None else read_float(dark_path)
+    k, doc = intensity_from_white_frames(paths, lf, scan.size_px, dark_linear=dark)
+    doc["matched_by"] = how
+    lf = LightField(lf.frames, lf.grid_u, lf.grid_v, lf.directions, k)
+    reason = (f"{len(paths)} white-target frames from {opt.white_frames} (matched by {how}), "
+              f"low-passed at σ {doc['sigma_px']:.1f} px, divided by the board's cosine; "
+              f"board texture RMS {doc['board_texture_rms']:.2%}")
+    return doc, lf, True, reason

@@ -67,6 +67,7 @@ class CalibrationOptions:
     white_regions: tuple[tuple[int, int, int, int], ...] = ()
     dark_frame: str | None = None
     write_stack: bool = False
+    white_frames: str | None = None
 
 
 @dataclass(frozen=True)
@@ -190,30 +191,14 @@ def calibrate(mlic, options: CalibrationOptions | None = None, *, out=None,
 
         if input_folder is None:
             input_folder = str(Path(res.frame_paths[0]).parent)
-        writer = _stack_writer(mlic, res) if opt.write_stack else None
+        writer = None
+        if opt.write_stack:
+            from calibration.stack_output import stack_writer
+
+            writer = stack_writer(_frame_source(mlic), res)
         write_calibration(res, out, input_folder=input_folder, lp_path=lp_used, report=report,
                           stack_writer=writer)
     return res
-
-
-def _stack_writer(source, res: CalibrationResult):
-    """``folder -> stack document``: the frames decoded again and corrected (--write-stack)."""
-    from calibration.stack_output import write_corrected_stack
-    from rtiacq.core.imageio import read_float, to_float
-    from rtiacq.core.stack_corrections import FrameCorrections
-
-    names, _paths, reader, encoding = _frame_source(source)
-    index = {nm: k for k, nm in enumerate(names)}
-    dark_path = res.intensity.get("dark_frame_path")
-    corr = FrameCorrections.build(res.frames, res.alignment.get("warps"),
-                                  None if dark_path is None else read_float(dark_path),
-                                  res.intensity.get("dark_frame"))
-
-    def read_linear(i: int) -> np.ndarray:
-        return to_float(reader(index[res.frames[i]]), encoding, space="linear")
-
-    return lambda folder: write_corrected_stack(folder, res.frames, read_linear, corr,
-                                                res.lightfield)
 
 
 def _calibrate(mlic, opt: CalibrationOptions, *, progress=None) -> CalibrationResult:
@@ -241,6 +226,10 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         raise CalibrationError(f"{n} frame(s): calibration needs a stack of frames")
     scan = scan_frames(reader, n, encoding=encoding, names=names, progress=progress)
     _check_white_regions(opt.white_regions, scan.size_px)
+    if opt.white_frames:  # a folder that cannot serve fails before the work, not after
+        from calibration.white_frames import match_white_frames
+
+        match_white_frames(opt.white_frames, names)
     steps.append(Step("decode", True, f"{n} frames {scan.size_px[0]}x{scan.size_px[1]} "
                       f"{encoding}, one pass; statistics at 1/{scan.scale}", tick()))
 
@@ -434,7 +423,8 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         steps.append(Step("inverse_square", False, "directional model: no falloff", 0.0))
     flat_doc, lf, done, why = flat_field_step(scan, opt, lf,
                                               positions if model.chosen == "near" else None,
-                                              fused.directions, spheres=spheres)
+                                              fused.directions, spheres=spheres,
+                                              dark_path=dark_path)
     steps.append(Step("flat_field", done, why, tick()))
     steps.append(Step("dark_frame", dark_name is not None,
                       f"{dark_name} subtracted in linear light from every frame before any "

@@ -39,7 +39,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--white-region", action="append", default=[], metavar="x,y,w,h",
                    help="a white reference rectangle in pixels (repeatable)")
     p.add_argument("--white-frames", default=None, metavar="DIR",
-                   help="separate white-target frames (not available yet)")
+                   help="flat field from a matte white board shot under every light: one "
+                   "frame per light, matched by name or by sorted order")
     p.add_argument("--dark", default=None, metavar="FRAME",
                    help="dark/ambient frame (a path, or a frame's name in DIR), subtracted in "
                    "linear light from every frame")
@@ -79,8 +80,6 @@ def run(args: argparse.Namespace) -> int:
     if not folder.is_dir():
         raise InputError("input folder not found", path=folder)
     out = Path(args.out) if args.out else folder / "calibrated"
-    if args.white_frames:
-        raise InputError("--white-frames is not available yet; use --white-region x,y,w,h")
     spheres = None
     if args.spheres != "auto":
         spheres = read_spheres(args.spheres)
@@ -90,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
                              dome_radius_mm=args.dome_radius, mm_per_px=args.mm_per_px,
                              align=args.align, white=args.white,
                              white_regions=tuple(_rect(r) for r in args.white_region),
-                             dark_frame=args.dark, write_stack=args.write_stack)
+                             dark_frame=args.dark, write_stack=args.write_stack,
+                             white_frames=args.white_frames)
     res = calibrate(folder, opt, out=out, lp=args.lp, space=args.input_space,
                     report=args.report)
     lit = len(res.frames) - len(res.no_light)
