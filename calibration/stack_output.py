@@ -46,3 +46,23 @@ def write_corrected_stack(folder: Path, names: list[str], read_linear: Callable[
     return {"written": True, "folder": folder.name, "space": "linear",
             "corrections": corrections.listed + ["intensity"],
             "clipped_fraction": round(clipped / max(total, 1), 6)}
+
+
+def stack_writer(source, res) -> Callable[[Path], dict]:
+    """``folder -> stack document`` for a calibration result: its frames decoded again from
+    ``source`` = ``(names, paths, reader, encoding)`` (the entry point's frame source, the
+    dark frame still in it) and corrected."""
+    from rtiacq.core.imageio import read_float, to_float
+
+    names, _paths, reader, encoding = source
+    index = {nm: k for k, nm in enumerate(names)}
+    dark_path = res.intensity.get("dark_frame_path")
+    corr = FrameCorrections.build(res.frames, res.alignment.get("warps"),
+                                  None if dark_path is None else read_float(dark_path),
+                                  res.intensity.get("dark_frame"))
+
+    def read_linear(i: int) -> np.ndarray:
+        return to_float(reader(index[res.frames[i]]), encoding, space="linear")
+
+    return lambda folder: write_corrected_stack(folder, res.frames, read_linear, corr,
+                                                res.lightfield)
