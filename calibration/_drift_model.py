@@ -83,8 +83,13 @@ def robust_lk_shift(pred: np.ndarray, img: np.ndarray, window: np.ndarray,
 
 
 def _lambert_basis(directions: np.ndarray) -> np.ndarray:
-    """(N, 3) float64: ``(lu, lv, lz)`` per frame (the per-pixel model is ``ρn · l``)."""
-    return np.asarray(directions, np.float64)[:, :3].copy()
+    """The model's basis: (N, 3) float64 ``(lu, lv, lz)`` per frame (the per-pixel model is
+    ``ρn · l``), or, given per-pixel irradiance vectors (N, h, w, 3) (near lights: the
+    direction times the intensity factor at each pixel of the window), (N, h·w, 3)."""
+    d = np.asarray(directions, np.float64)
+    if d.ndim == 4:
+        return d.reshape(d.shape[0], -1, 3).copy()
+    return d[:, :3].copy()
 
 
 def _aligned(crop: np.ndarray, shift: np.ndarray, margin: int, size: tuple[int, int]
@@ -107,7 +112,17 @@ def _loo_predictions(stack: np.ndarray, basis: np.ndarray, weights: np.ndarray) 
     ``weights`` (N, P) are 0 for samples left out of every fit (cast shadow, clipping).
     """
     n, p = stack.shape
-    k = basis.shape[1]
+    k = basis.shape[-1]
+    if basis.ndim == 3:  # a basis per pixel (N, P, K): the same fit, pixel by pixel
+        g = np.einsum("np,npi,npj->pij", weights, basis, basis, optimize=True)
+        g += 1e-9 * np.eye(k)[None]
+        h = np.einsum("np,npi->pi", weights * stack, basis, optimize=True)
+        ginv = np.linalg.inv(g)
+        coef = np.einsum("pij,pj->pi", ginv, h)
+        fitted = np.einsum("npi,pi->np", basis, coef)
+        lev = np.einsum("npi,pij,npj->np", basis, ginv, basis, optimize=True) * weights
+        np.clip(lev, 0.0, 0.95, out=lev)
+        return (fitted - lev * stack) / (1.0 - lev)
     outer = (basis[:, :, None] * basis[:, None, :]).reshape(n, k * k)  # (N, K²)
     g = (weights.T @ outer).reshape(p, k, k) + 1e-9 * np.eye(k)[None]
     h = (weights * stack).T @ basis  # (P, K)
@@ -191,8 +206,9 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         Luminance crops of each frame around the working region (margin ``m``), linear.
     shifts_px : (N, 2)
         Starting drifts (within about a pixel).
-    directions : (N, 3)
-        Light direction per frame (nominal or calibrated; a degree off does not matter).
+    directions : (N, 3), or (N, h, w, 3)
+        Light direction per frame (nominal or calibrated; a degree off does not matter), or
+        per pixel of the working region, scaled by the intensity factor (near lights).
     margin : int
     size : (w, h) of the working region.
     shadow_fraction : float
@@ -243,7 +259,7 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         flat = stack.reshape(n, -1).astype(np.float64)
         lit = _lit_weights(flat, (w, h), shadow_fraction, mask, erode_px)
         pred_all = _loo_predictions(flat, b, lit)
-        good = _predictable(flat, pred_all, lit, b.shape[1], mask)
+        good = _predictable(flat, pred_all, lit, b.shape[-1], mask)
         scale = _residual_scale(flat, pred_all, lit, good, (w, h))
         corr = np.zeros((n, 2))
         for i in range(n):
@@ -271,6 +287,11 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
         last[off] = 0.0
         if last.max() < 2e-3:
             break
+    # a frame held at its start because the refinement kept pulling it away is not
+    # trusted, however well it matched where it was pulled (a grazing frame re-seeded 2.5 px
+    # off on the 1024 px near dome matched 0.993 there)
+    match[off] = 0.0
+    misfit[off] = np.inf
     return s, last, match, misfit
 
 
@@ -298,9 +319,10 @@ def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     """
     n = len(crops)
     s = np.asarray(shifts_px, np.float64).copy()
-    b = _lambert_basis(directions)
     f = 2
     w, h = size[0] // f, size[1] // f
+    d = np.asarray(directions, np.float64)
+    b = _lambert_basis(d[:, ::f, ::f][:, :h, :w] if d.ndim == 4 else d)
     small = [cv2.pyrDown(c) for c in crops]
     keep_mask = None if mask is None else np.asarray(mask, bool)[::2, ::2][:h, :w]
     # the window's origin in each reduced crop; pyrDown's pixel j sits at full-res 2j

@@ -178,11 +178,16 @@ class RefinedDrift:
 
 
 def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
-                       lights: np.ndarray, *, window_px: int | None = None,
+                       lights: np.ndarray, *, lightfield=None, window_px: int | None = None,
                        iterations: int | None = None) -> RefinedDrift | None:
     """Drifts refined against each frame's leave-one-out Lambertian prediction under the
     calibrated lights (``calibration._drift_model``), starting from ``shifts``; None when
     fewer than 8 frames have a light or the spheres leave no working square.
+
+    With a ``lightfield`` (near lights) the prediction uses each pixel's own light and
+    intensity factor over the window: one direction per frame mispredicts the shading's
+    slow change across it, which reads as a drift (320 px near dome, stationary: up to
+    0.43 px with one direction, measured in tests/calibration/test_align.py).
 
     The working square (``window_px``, linear light, full resolution) avoids the spheres
     and masks out what of them remains in it. Frames without a light keep ``shifts``.
@@ -206,15 +211,17 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
         return None
     box = (u0 - m, v0 - m, u0 + rw + m, v0 + rh + m)
     crops = [scan.crop_linear(int(i), box) for i in idx]
+    basis = lights[idx] if lightfield is None else _window_irradiance(
+        lightfield, idx, (u0, v0, rw, rh), scan.size_px[0])
     out = np.asarray(shifts, np.float64).copy()
     start = out[idx] - out[0]
     for _ in range(2):  # the prediction improves once the far-off frames are re-started
-        start, replaced = reseed_with_model(crops, start, lights[idx], margin=m,
+        start, replaced = reseed_with_model(crops, start, basis, margin=m,
                                             size=(rw, rh), mask=keep, erode_px=_ERODE_PX)
         if not replaced:
             break
     ref, _last, match_lit, misfit = refine_with_model(
-        crops, start, lights[idx], margin=m, size=(rw, rh), iterations=iterations, mask=keep,
+        crops, start, basis, margin=m, size=(rw, rh), iterations=iterations, mask=keep,
         erode_px=_ERODE_PX, min_median_match=_MIN_MATCH)
     out[idx] = ref
     out -= out[0]
@@ -224,6 +231,17 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
     trusted[idx] = (match_lit >= _MIN_MATCH) & (misfit <= _MAX_MISFIT * np.median(misfit))
     credible = bool(trusted[idx].mean() >= 0.5)
     return RefinedDrift(out, match, trusted, credible)
+
+
+def _window_irradiance(lightfield, frames, region, width_px: int) -> np.ndarray:
+    """(n, h, w, 3) float64: each pixel's light direction times its intensity factor over
+    the working region ``(u0, v0, w, h)`` (frame 1's grid), for the given frames."""
+    u0, v0, rw, rh = region
+    out = np.empty((len(frames), rh, rw, 3))
+    for j, i in enumerate(frames):
+        dirs, k = lightfield.rows(int(i), v0, v0 + rh, width_px)
+        out[j] = dirs[:, u0:u0 + rw] * k[:, u0:u0 + rw, None]
+    return out
 
 
 def decide_refined(alignment: dict, refined: RefinedDrift, graph_used: np.ndarray,

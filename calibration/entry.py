@@ -201,6 +201,24 @@ def calibrate(mlic, options: CalibrationOptions | None = None, *, out=None,
     return res
 
 
+def _near_field(spheres, normals, dirs, fused_dirs, names, size_px, grid):
+    """Light positions by least-squares ray intersection and the per-pixel light field they
+    give. A lit frame with fewer than two rays gets its fused direction at the median
+    distance, an unlit one the zenith (its field is never used)."""
+    origins = np.stack([reflection_points_px(s.center_px, s.radius_px, normals[k], size_px)
+                        for k, s in enumerate(spheres)])
+    positions = intersect_rays(origins, dirs)
+    ok = np.isfinite(positions.positions_px[:, 0])
+    lit = np.isfinite(fused_dirs[:, 0])
+    pos_fill = positions.positions_px.copy()
+    if (~ok & lit).any():
+        med_r = float(np.nanmedian(np.linalg.norm(positions.positions_px[ok], axis=1)))
+        pos_fill[~ok & lit] = fused_dirs[~ok & lit] * med_r
+    pos_fill[~lit] = np.array([0.0, 0.0, 1.0]) * float(np.nanmedian(
+        np.linalg.norm(pos_fill[lit], axis=1)))
+    return positions, near_lightfield(names, pos_fill, size_px, grid=grid)
+
+
 def _calibrate(mlic, opt: CalibrationOptions, *, progress=None) -> CalibrationResult:
     from concurrent.futures import ThreadPoolExecutor
 
@@ -346,8 +364,16 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         # refine the drift under the calibrated lights, decide again, map the highlights again
         # (whenever the graph read more than the dead band, confirmed by the rims or not: a
         # drift under ~1.5 px is within the graph's own bias, the refinement decides it)
-        refined = (refine_with_lights(scan, spheres, graph_raw, fused.directions)
-                   if graph_over else None)
+        refined = None
+        if graph_over:
+            # near lights: the prediction uses each pixel's light (the provisional field)
+            field = None
+            if s_count >= 2 and opt.light_model in ("auto", "near") and choose_light_model(
+                    dirs, unc, requested=opt.light_model).chosen == "near":
+                field = _near_field(spheres, normals, dirs, fused.directions, names,
+                                    scan.size_px, opt.grid)[1]
+            refined = refine_with_lights(scan, spheres, graph_raw, fused.directions,
+                                         lightfield=field)
         if refined is not None:
             shifts = decide_refined(alignment, refined, shifts, opt.drift_threshold_px)
             if not opt.spheres and np.abs(shifts).max() > _SMEAR_PX:
@@ -384,20 +410,12 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     mm = opt.mm_per_px
     lit = np.isfinite(fused.directions[:, 0])
     if model.chosen == "near":
-        origins = np.stack([reflection_points_px(s.center_px, s.radius_px, normals[k],
-                                                 scan.size_px) for k, s in enumerate(spheres)])
-        positions = intersect_rays(origins, dirs)
+        positions, lf = _near_field(spheres, normals, dirs, fused.directions, names,
+                                    scan.size_px, opt.grid)
         ok = np.isfinite(positions.positions_px[:, 0])
         lp_dirs = np.full((n, 3), np.nan)
         lp_dirs[ok] = lp_directions_from_positions(positions.positions_px[ok])
         lp_dirs[~ok & lit] = fused.directions[~ok & lit]
-        pos_fill = positions.positions_px.copy()
-        if (~ok & lit).any():
-            med_r = float(np.nanmedian(np.linalg.norm(positions.positions_px[ok], axis=1)))
-            pos_fill[~ok & lit] = fused.directions[~ok & lit] * med_r
-        pos_fill[~lit] = np.array([0.0, 0.0, 1.0]) * float(np.nanmedian(
-            np.linalg.norm(pos_fill[lit], axis=1)))
-        lf = near_lightfield(names, pos_fill, scan.size_px, grid=opt.grid)
         if mm is None and opt.dome_radius_mm:
             # the LEDs sit on the dome: its radius in mm over the median distance in px
             med_px = float(np.nanmedian(np.linalg.norm(positions.positions_px[ok], axis=1)))

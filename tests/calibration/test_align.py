@@ -328,3 +328,25 @@ def test_entry_multi_material_stationary_not_registered(tmp_path_factory):
     mag = np.hypot(*np.asarray(res.alignment["measured_drift_px"]).T)
     print(f"entry, multi stationary: largest measured drift {mag.max():.3f} px")
     assert not res.alignment["applied"], res.alignment["reason"]
+
+
+def test_entry_near_dome_stationary_not_registered(tmp_path_factory):
+    """Near lights (3 field widths, vignetting, ±15 % LED gains, 320 px, four 60 px spheres,
+    25 lights), nothing moved: the refinement predicts each pixel with its own light and
+    intensity factor (the provisional near field). Measured: largest 0.14 px, not
+    registered; with one direction per frame it read 0.25 px and registered shifts up to
+    0.43 px."""
+    from _scenes import scene
+
+    from calibration.entry import CalibrationOptions, calibrate
+
+    folder = scene(tmp_path_factory, spheres=4, sphere_diameter_px=60, size_px=(320, 320),
+                   lights=25, near_radius=3, vignetting=True, led_spread_pct=15, seed=5)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    assert res.model.chosen == "near"
+    assert not res.alignment["applied"], res.alignment["reason"]
+    import re
+
+    largest = float(re.search(r"largest ([0-9.]+) px", res.alignment["reason"]).group(1))
+    print(f"entry, near dome stationary: largest refined drift {largest:.2f} px")
+    assert largest <= 0.2
