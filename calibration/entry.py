@@ -201,6 +201,28 @@ def calibrate(mlic, options: CalibrationOptions | None = None, *, out=None,
     return res
 
 
+def _camera_focal(opt: CalibrationOptions, paths, width_px: int) -> tuple[float | None, str]:
+    """The pinhole focal length in px (None: orthographic) and why: ``--focal`` with
+    ``--sensor-width``, else what the first frame's EXIF lacks of them filled from it
+    (focal length, and sensor width from the focal-plane resolution); ``--focal 0`` keeps
+    the orthographic camera."""
+    from rtiacq.core.imagefacts import lens_mm
+
+    if opt.focal_mm == 0:
+        return None, "orthographic reflection (--focal 0)"
+    exif = lens_mm(paths[0]) if paths and Path(paths[0]).is_file() else None
+    focal = opt.focal_mm or (exif[0] if exif else None)
+    sensor = opt.sensor_width_mm or (exif[1] if exif else None)
+    if not (focal and sensor):
+        return None, "orthographic reflection (no focal length given, none in EXIF)"
+    f_px = focal_px_from_mm(focal, sensor, width_px)
+    src = " and ".join(
+        [f"focal {focal:g} mm from {'--focal' if opt.focal_mm else 'EXIF'}",
+         f"sensor width {sensor:.2f} mm from "
+         f"{'--sensor-width' if opt.sensor_width_mm else 'EXIF'}"])
+    return f_px, f"pinhole reflection, focal {f_px:.1f} px ({src}; --focal 0 for orthographic)"
+
+
 def _near_field(spheres, normals, dirs, fused_dirs, names, size_px, grid):
     """Light positions by least-squares ray intersection and the per-pixel light field they
     give. A lit frame with fewer than two rays gets its fused direction at the median
@@ -325,9 +347,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     t_hl = tick()
 
     # --- per-sphere directions
-    f_px = None
-    if opt.focal_mm and opt.sensor_width_mm:
-        f_px = focal_px_from_mm(opt.focal_mm, opt.sensor_width_mm, scan.size_px[0])
+    f_px, lens_why = _camera_focal(opt, paths, scan.size_px[0])
     dirs, unc, normals = sphere_directions(spheres, all_hl, first, n, f_px, scan.size_px)
     rejected = []
     if not opt.spheres and len(spheres) > 1:
@@ -343,10 +363,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     n_found = int(np.isfinite(dirs[..., 0]).sum())
     steps.append(Step("highlights", True, f"{n_found} of {s_count * n} sphere-frame highlights "
                       f"located (search disc tilt ≤ {opt.max_tilt_deg:g}°)", t_hl + tick()))
-    steps.append(Step("perspective", f_px is not None,
-                      f"pinhole reflection, focal {f_px:.1f} px from --focal {opt.focal_mm:g} mm "
-                      f"and --sensor-width {opt.sensor_width_mm:g} mm" if f_px is not None else
-                      "orthographic reflection (no focal length given)", 0.0))
+    steps.append(Step("perspective", f_px is not None, lens_why, 0.0))
 
     # --- flags, fusion, model
     flags: list[list[str]] = [[] for _ in range(n)]

@@ -21,10 +21,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--sphere-type", choices=["black", "chrome"], default="black",
                    help="what the spheres are made of (default black)")
     p.add_argument("--focal", type=float, default=None, metavar="MM",
-                   help="lens focal length; with --sensor-width, reflections use the pinhole "
-                   "camera instead of the orthographic one")
+                   help="lens focal length: with a sensor width, reflections use the pinhole "
+                   "camera instead of the orthographic one (default: from EXIF when the "
+                   "frames have it; 0 keeps the orthographic camera)")
     p.add_argument("--sensor-width", type=float, default=None, metavar="MM",
-                   help="sensor width, for --focal")
+                   help="sensor width (default: from EXIF's focal-plane resolution)")
     p.add_argument("--light-model", choices=["auto", "directional", "near", "affine"],
                    default="auto", help="auto (default): near when the spheres disagree "
                    "beyond their uncertainties, else directional; near needs 2 spheres, "

@@ -1,4 +1,4 @@
-"""Facts read from image headers: ICC profile (is it sRGB?) and EXIF exposure time."""
+"""Facts read from image headers: ICC profile (is it sRGB?), EXIF exposure time and lens."""
 
 from __future__ import annotations
 
@@ -50,3 +50,30 @@ def exposure_s(path: str | os.PathLike) -> float | None:
         return float(v) if v else None
     except Exception:
         return None
+
+
+_INCH_MM = {2: 25.4, 3: 10.0, 4: 1.0, 5: 0.001}  # EXIF FocalPlaneResolutionUnit → mm
+
+
+def lens_mm(path: str | os.PathLike) -> tuple[float, float] | None:
+    """(focal length, sensor width) in mm from EXIF, or None when either is missing.
+
+    The sensor width is the image width (``ExifImageWidth``, else the pixel width) over
+    ``FocalPlaneXResolution`` in its ``FocalPlaneResolutionUnit`` (inches by default): the
+    resolution that cameras write refers to the image as saved. ``FocalLength`` is the
+    lens's nominal focal length (close focus lengthens the effective one a little).
+    """
+    try:
+        from PIL import Image
+
+        with Image.open(path) as im:
+            ifd = im.getexif().get_ifd(0x8769)
+            width = ifd.get(40962) or im.size[0]
+        focal = float(ifd.get(37386) or 0.0)
+        res = float(ifd.get(41486) or 0.0)
+        unit = _INCH_MM.get(int(ifd.get(41488) or 2))
+    except Exception:
+        return None
+    if not (focal > 0 and res > 0 and unit and width):
+        return None
+    return focal, float(width) / res * unit

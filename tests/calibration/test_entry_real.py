@@ -49,6 +49,13 @@ def test_marble_half_size_fast(shared_data):
 
 
 
+# Relight measured every highlight against one fixed circle (no drift correction) with the
+# orthographic camera (the project's lens has no focal length): compared like with like. By
+# default rtiacq follows the marble's drift and takes the lens from EXIF (50 mm on a 23.0 mm
+# sensor: the pinhole camera moves the marble's lights 0.25° further from Relight's, 1.61°).
+_AS_RELIGHT = dict(align="off", focal_mm=0)
+
+
 def _relight_dirs(folder):
     doc = json.loads((folder / ".relight").read_text())
     return np.array([[im["direction"][k] for k in "xyz"] for im in doc["images"]])
@@ -76,7 +83,7 @@ def coin(shared_data):
 def test_marble_with_the_projects_sphere_matches_relight(marble):
     """Manual override by a .relight project: same sphere, our highlights."""
     sph = read_spheres(marble / ".relight")
-    res = calibrate(marble, CalibrationOptions(spheres=sph, align="off"))
+    res = calibrate(marble, CalibrationOptions(spheres=sph, **_AS_RELIGHT))
     assert res.spheres[0].source == "relight"
     ref = _relight_dirs(marble)
     mean = _report("marble, .relight sphere", angle_deg(res.lights.directions, ref), ref)
@@ -87,7 +94,7 @@ def test_marble_with_the_projects_sphere_matches_relight(marble):
 def test_marble_automatic_agreement_and_report(marble, tmp_path):
     # Relight measures every highlight against one fixed sphere, so compare without the
     # drift correction (with it, frame 33's ~10 px shift moves that light by ~2°)
-    res = calibrate(marble, CalibrationOptions(align="off"), out=tmp_path / "cal")
+    res = calibrate(marble, CalibrationOptions(**_AS_RELIGHT), out=tmp_path / "cal")
     assert len(res.spheres) == 1
     ref = _relight_dirs(marble)
     mean = _report("marble, automatic", angle_deg(res.lights.directions, ref), ref)
@@ -111,7 +118,7 @@ def test_marble_automatic_agreement_and_report(marble, tmp_path):
                    "model 0.86-1.1° depending on the statistic: no rim rule reproduces all "
                    "three clicks")
 def test_marble_automatic_within_one_degree(marble):
-    res = calibrate(marble, CalibrationOptions(align="off"))
+    res = calibrate(marble, CalibrationOptions(**_AS_RELIGHT))
     ref = _relight_dirs(marble)
     assert _report("marble", angle_deg(res.lights.directions, ref), ref) <= 1.0
 
@@ -217,8 +224,8 @@ def test_marble_default_options_calibrate_every_frame(marble):
     scene not Lambertian enough (median match 0.20) and the rims' decision stands: 12 frames
     shifted, up to 7.7 px. The stack does drift: registered by those shifts the rim fits with
     RMS 1.65 px instead of 2.80 px, and the sphere is refitted there. Relight measured every
-    frame against one fixed circle, hence 2.8° mean against its directions (1.36° without
-    the drift correction)."""
+    frame against one fixed circle with the orthographic camera, hence 3.0° mean against its
+    directions (2.8° orthographic, 1.36° orthographic without the drift correction)."""
     res = calibrate(marble, CalibrationOptions())
     assert len(res.spheres) == 1
     assert np.isfinite(res.lights.directions).all()

@@ -197,3 +197,41 @@ def test_white_auto_finds_the_patches(tmp_path_factory):
         best = min(found, key=lambda r: abs(r[0] - u0) + abs(r[1] - v0))
         assert abs(best[0] - u0) <= 2 and abs(best[1] - v0) <= 2
         assert abs(best[2] - rw) <= 4 and abs(best[3] - rh) <= 4
+
+
+def test_perspective_from_exif(tmp_path_factory, tmp_path):
+    """Frames whose EXIF gives the focal length and focal-plane resolution get the pinhole
+    reflection without any option. Simulated 100 mm lens on a 36 mm sensor (20° field,
+    spheres 7° off axis), 384 px, two 80 px spheres, 49 directional lights; measured: mean
+    0.23°, max 0.80° per sphere, against 8.1° / 12.9° with ``--focal 0`` (orthographic).
+    (An extreme 35 mm lens at 37 mm, 54° field, still reads 8° mean: the spheres near the
+    corners are ellipses there, fitted as circles.)"""
+    import shutil
+
+    from PIL import Image
+
+    folder = scene(tmp_path_factory, size_px=(384, 384), lights="49", spheres=2,
+                   sphere_diameter_px=80, focal_mm=100.0)
+    shots = tmp_path / "shots"
+    shots.mkdir()
+    for p in sorted((folder / "frames").glob("*.jpg")):
+        exif = Image.Exif()
+        ifd = exif.get_ifd(0x8769)
+        ifd[37386], ifd[41486], ifd[41488] = 100.0, 384 / 36.0, 4  # mm, px per mm, unit mm
+        with Image.open(p) as im:
+            im.save(shots / p.name, quality=97, exif=exif)
+    shutil.copy(folder / "lights.lp", shots / "lights.lp")
+    t = truth(folder)
+    errs = {}
+    for label, focal in (("exif", None), ("orthographic", 0)):
+        res = calibrate(shots, CalibrationOptions(align="off", focal_mm=focal))
+        step = next(s for s in res.steps if s.name == "perspective")
+        assert step.done == (focal is None) and ("EXIF" in step.reason) == (focal is None)
+        errs[label] = [angle_deg(res.sphere_directions[k],
+                                 np.array(true_sphere(t, s.center_px)["directions"]))
+                       for k, s in enumerate(res.spheres)]
+    for label, e in errs.items():
+        print(f"perspective from EXIF, {label}: " + ", ".join(
+            f"mean {np.nanmean(x):.2f}° max {np.nanmax(x):.2f}°" for x in e))
+    assert all(np.nanmean(x) <= 0.3 and np.nanmax(x) <= 1.0 for x in errs["exif"])
+    assert all(np.nanmean(x) >= 5.0 for x in errs["orthographic"])

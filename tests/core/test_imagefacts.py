@@ -30,3 +30,32 @@ def test_srgb_profile_detection(tmp_path):
     im.save(tmp_path / "n.png")
     assert has_srgb_profile(tmp_path / "s.png")
     assert not has_srgb_profile(tmp_path / "l.png") and not has_srgb_profile(tmp_path / "n.png")
+
+
+def _jpeg_with_lens(path, *, focal=None, res=None, unit=None, width=None):
+    from PIL import Image
+
+    im = Image.fromarray(np.full((30, 40, 3), 128, np.uint8))
+    exif = Image.Exif()
+    ifd = exif.get_ifd(0x8769)
+    for tag, val in ((37386, focal), (41486, res), (41488, unit), (40962, width)):
+        if val is not None:
+            ifd[tag] = val
+    im.save(path, exif=exif)
+
+
+def test_lens_from_exif(tmp_path, shared_data):
+    from rtiacq.core.imagefacts import lens_mm
+
+    p = tmp_path / "a.jpg"
+    _jpeg_with_lens(p, focal=35.0, res=40 / 2.4, unit=3)  # 40 px over 2.4 cm
+    focal, sensor = lens_mm(p)
+    assert focal == pytest.approx(35.0) and sensor == pytest.approx(24.0, rel=1e-4)
+    _jpeg_with_lens(p, focal=50.0, res=2000.0, width=4000)  # inches; the saved width
+    assert lens_mm(p)[1] == pytest.approx(4000 / 2000 * 25.4, rel=1e-4)
+    _jpeg_with_lens(p, focal=50.0)  # no focal-plane resolution: no sensor width
+    assert lens_mm(p) is None
+    # the marble's Canon EOS Rebel T3i: 50 mm, FocalPlaneXResolution 2864.09 px/inch at 2592
+    marble = shared_data / "simplertidome" / "marble_one_sphere" / "006_00_capt0000.jpg"
+    focal, sensor = lens_mm(marble)
+    assert focal == 50.0 and sensor == pytest.approx(22.99, abs=0.01)
