@@ -18,17 +18,15 @@ from calibration.corrections import flat_field_step, with_dark_frame
 from calibration.diagnostics import worst_frames
 from calibration.drift_use import decide_refined, drift_report, refine_with_lights, verify_shifts
 from calibration.highlights import Highlight
+from calibration.lens import camera_focal_px
 from calibration.lights import FusedLights, ModelChoice, choose_light_model, fuse_directions
 from calibration.near import (
     Positions,
     affine_lightfield,
-    intersect_rays,
     lp_directions_from_positions,
-    near_lightfield,
-    reflection_points_px,
+    near_field,
 )
 from calibration.per_sphere import sphere_directions, sphere_highlights
-from calibration.reflection import focal_px_from_mm
 from calibration.register import warps_from_shifts
 from calibration.scan import scan_frames
 from calibration.spheres import (
@@ -201,46 +199,6 @@ def calibrate(mlic, options: CalibrationOptions | None = None, *, out=None,
     return res
 
 
-def _camera_focal(opt: CalibrationOptions, paths, width_px: int) -> tuple[float | None, str]:
-    """The pinhole focal length in px (None: orthographic) and why: ``--focal`` with
-    ``--sensor-width``, else what the first frame's EXIF lacks of them filled from it
-    (focal length, and sensor width from the focal-plane resolution); ``--focal 0`` keeps
-    the orthographic camera."""
-    from rtiacq.core.imagefacts import lens_mm
-
-    if opt.focal_mm == 0:
-        return None, "orthographic reflection (--focal 0)"
-    exif = lens_mm(paths[0]) if paths and Path(paths[0]).is_file() else None
-    focal = opt.focal_mm or (exif[0] if exif else None)
-    sensor = opt.sensor_width_mm or (exif[1] if exif else None)
-    if not (focal and sensor):
-        return None, "orthographic reflection (no focal length given, none in EXIF)"
-    f_px = focal_px_from_mm(focal, sensor, width_px)
-    src = " and ".join(
-        [f"focal {focal:g} mm from {'--focal' if opt.focal_mm else 'EXIF'}",
-         f"sensor width {sensor:.2f} mm from "
-         f"{'--sensor-width' if opt.sensor_width_mm else 'EXIF'}"])
-    return f_px, f"pinhole reflection, focal {f_px:.1f} px ({src}; --focal 0 for orthographic)"
-
-
-def _near_field(spheres, normals, dirs, fused_dirs, names, size_px, grid):
-    """Light positions by least-squares ray intersection and the per-pixel light field they
-    give. A lit frame with fewer than two rays gets its fused direction at the median
-    distance, an unlit one the zenith (its field is never used)."""
-    origins = np.stack([reflection_points_px(s.center_px, s.radius_px, normals[k], size_px)
-                        for k, s in enumerate(spheres)])
-    positions = intersect_rays(origins, dirs)
-    ok = np.isfinite(positions.positions_px[:, 0])
-    lit = np.isfinite(fused_dirs[:, 0])
-    pos_fill = positions.positions_px.copy()
-    if (~ok & lit).any():
-        med_r = float(np.nanmedian(np.linalg.norm(positions.positions_px[ok], axis=1)))
-        pos_fill[~ok & lit] = fused_dirs[~ok & lit] * med_r
-    pos_fill[~lit] = np.array([0.0, 0.0, 1.0]) * float(np.nanmedian(
-        np.linalg.norm(pos_fill[lit], axis=1)))
-    return positions, near_lightfield(names, pos_fill, size_px, grid=grid)
-
-
 def _calibrate(mlic, opt: CalibrationOptions, *, progress=None) -> CalibrationResult:
     from concurrent.futures import ThreadPoolExecutor
 
@@ -347,7 +305,8 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     t_hl = tick()
 
     # --- per-sphere directions
-    f_px, lens_why = _camera_focal(opt, paths, scan.size_px[0])
+    f_px, lens_why = camera_focal_px(opt.focal_mm, opt.sensor_width_mm, paths,
+                                     scan.size_px[0])
     dirs, unc, normals = sphere_directions(spheres, all_hl, first, n, f_px, scan.size_px)
     rejected = []
     if not opt.spheres and len(spheres) > 1:
@@ -387,7 +346,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
             field = None
             if s_count >= 2 and opt.light_model in ("auto", "near") and choose_light_model(
                     dirs, unc, requested=opt.light_model).chosen == "near":
-                field = _near_field(spheres, normals, dirs, fused.directions, names,
+                field = near_field(spheres, normals, dirs, fused.directions, names,
                                     scan.size_px, opt.grid)[1]
             refined = refine_with_lights(scan, spheres, graph_raw, fused.directions,
                                          lightfield=field)
@@ -427,7 +386,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     mm = opt.mm_per_px
     lit = np.isfinite(fused.directions[:, 0])
     if model.chosen == "near":
-        positions, lf = _near_field(spheres, normals, dirs, fused.directions, names,
+        positions, lf = near_field(spheres, normals, dirs, fused.directions, names,
                                     scan.size_px, opt.grid)
         ok = np.isfinite(positions.positions_px[:, 0])
         lp_dirs = np.full((n, 3), np.nan)

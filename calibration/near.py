@@ -134,3 +134,27 @@ def lp_directions_from_positions(positions_px: np.ndarray) -> np.ndarray:
     """Direction from the image centre on the base plane to each position (N, 3)."""
     p = np.asarray(positions_px, dtype=np.float64)
     return p / np.linalg.norm(p, axis=1, keepdims=True)
+
+
+def near_field(spheres, normals: np.ndarray, directions: np.ndarray, fused: np.ndarray,
+               names: list[str], size_px: tuple[int, int], grid: int):
+    """Light positions by least-squares ray intersection over the spheres, and the per-pixel
+    light field they give.
+
+    ``normals``/``directions`` (S, N, 3) per sphere and frame, ``fused`` (N, 3) the fused
+    directions. A lit frame with fewer than two rays gets its fused direction at the median
+    distance, an unlit one the zenith (its field is never used). Returns (Positions,
+    LightField).
+    """
+    origins = np.stack([reflection_points_px(s.center_px, s.radius_px, normals[k], size_px)
+                        for k, s in enumerate(spheres)])
+    positions = intersect_rays(origins, directions)
+    ok = np.isfinite(positions.positions_px[:, 0])
+    lit = np.isfinite(fused[:, 0])
+    fill = positions.positions_px.copy()
+    if (~ok & lit).any():
+        med_r = float(np.nanmedian(np.linalg.norm(positions.positions_px[ok], axis=1)))
+        fill[~ok & lit] = fused[~ok & lit] * med_r
+    fill[~lit] = np.array([0.0, 0.0, 1.0]) * float(np.nanmedian(
+        np.linalg.norm(fill[lit], axis=1)))
+    return positions, near_lightfield(names, fill, size_px, grid=grid)
