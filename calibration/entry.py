@@ -164,7 +164,8 @@ def calibrate(mlic, options: CalibrationOptions | None = None, *, out=None,
     options : CalibrationOptions
     out : optional output folder: INTERFACES.md §3 files are written there atomically.
     lp, space : for a folder, as :func:`rtiacq.core.inputs.find_input`.
-    progress : optional callable ``(frame_index)`` called after each frame is decoded.
+    progress : optional callable ``(done, total, what)`` called after each frame is
+        decoded (``what`` = "decoding") and, with ``write_stack``, written ("writing").
 
     Raises
     ------
@@ -193,7 +194,7 @@ def calibrate(mlic, options: CalibrationOptions | None = None, *, out=None,
         if opt.write_stack:
             from calibration.stack_output import stack_writer
 
-            writer = stack_writer(_frame_source(mlic), res)
+            writer = stack_writer(_frame_source(mlic), res, progress=progress)
         write_calibration(res, out, input_folder=input_folder, lp_path=lp_used, report=report,
                           stack_writer=writer)
     return res

@@ -90,7 +90,7 @@ def reduction_for(size_px: tuple[int, int], *, target_px: int = 1280) -> int:
 
 def scan_frames(read_native: Callable[[int], np.ndarray], n_frames: int, *, encoding: str,
                 names: list[str] | None = None, target_px: int = 1280,
-                progress: Callable[[int], None] | None = None) -> StackScan:
+                progress: Callable[[int, int, str], None] | None = None) -> StackScan:
     """Decode every frame once and keep what calibration needs.
 
     Parameters
@@ -129,7 +129,7 @@ def scan_frames(read_native: Callable[[int], np.ndarray], n_frames: int, *, enco
         gray[i] = g
         reduced[i] = gray_to_linear(_reduce(g, scale, reduced.shape[1:]), encoding, full_scale)
         if progress is not None:
-            progress(i)
+            progress(i + 1, n_frames, "decoding")
     if gray is None:
         raise InputError("no frames to calibrate")
     return StackScan(size, scale, reduced, gray, encoding, full_scale,

@@ -21,7 +21,7 @@ from rtiacq.core.stack_corrections import FrameCorrections
 
 def write_corrected_stack(folder: Path, names: list[str], read_linear: Callable[[int], np.ndarray],
                           corrections: FrameCorrections, lightfield: LightField, *,
-                          progress: Callable[[int], None] | None = None) -> dict:
+                          progress: Callable[[int, int, str], None] | None = None) -> dict:
     """Write every frame corrected into ``folder`` (created); returns the ``stack`` document.
 
     Parameters
@@ -42,13 +42,13 @@ def write_corrected_stack(folder: Path, names: list[str], read_linear: Callable[
         total += x.size
         write_image(folder / (Path(name).stem + ".png"), np.clip(x, 0.0, 1.0), bits=16)
         if progress is not None:
-            progress(i)
+            progress(i + 1, len(names), "writing")
     return {"written": True, "folder": folder.name, "space": "linear",
             "corrections": corrections.listed + ["intensity"],
             "clipped_fraction": round(clipped / max(total, 1), 6)}
 
 
-def stack_writer(source, res) -> Callable[[Path], dict]:
+def stack_writer(source, res, *, progress=None) -> Callable[[Path], dict]:
     """``folder -> stack document`` for a calibration result: its frames decoded again from
     ``source`` = ``(names, paths, reader, encoding)`` (the entry point's frame source, the
     dark frame still in it) and corrected."""
@@ -65,4 +65,4 @@ def stack_writer(source, res) -> Callable[[Path], dict]:
         return to_float(reader(index[res.frames[i]]), encoding, space="linear")
 
     return lambda folder: write_corrected_stack(folder, res.frames, read_linear, corr,
-                                                res.lightfield)
+                                                res.lightfield, progress=progress)

@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from typing import Any, TypeVar
 
@@ -52,30 +52,53 @@ class Reporter:
 
     def track(self, items: Iterable[T], total: int, label: str) -> Iterator[T]:
         """Iterate with a progress bar on a terminal, plain log lines otherwise."""
-        if self.quiet or self.json:
-            yield from items
-            return
-        if self.tty:
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TextColumn,
-                TimeRemainingColumn,
-            )
-            with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                          TimeRemainingColumn(), transient=True) as prog:
-                task = prog.add_task(label, total=total)
-                for item in items:
-                    yield item
-                    prog.advance(task)
-            return
-        step = max(1, total // 10)
-        t0 = time.perf_counter()
-        for i, item in enumerate(items, 1):
-            yield item
-            if i % step == 0 or i == total:
-                print(f"{label}: {i}/{total} ({time.perf_counter() - t0:.1f} s)", flush=True)
+        with self.progress(label) as tick:
+            for i, item in enumerate(items, 1):
+                yield item
+                tick(i, total)
+
+    @contextmanager
+    def progress(self, label: str) -> Iterator[Callable[..., None]]:
+        """A callback ``(done, total, what=label)`` for work that counts itself: a bar per
+        ``what`` on a terminal, a log line every tenth otherwise, nothing when quiet."""
+        state: dict = {"t0": time.perf_counter()}
+
+        def tick(done: int, total: int, what: str | None = None) -> None:
+            if self.quiet or self.json:
+                return
+            what = what or label
+            if self.tty:
+                if "prog" not in state:
+                    from rich.progress import (
+                        BarColumn,
+                        MofNCompleteColumn,
+                        Progress,
+                        TextColumn,
+                        TimeRemainingColumn,
+                    )
+                    state["prog"] = Progress(TextColumn("{task.description}"), BarColumn(),
+                                             MofNCompleteColumn(), TimeRemainingColumn(),
+                                             transient=True)
+                    state["prog"].start()
+                tasks = state.setdefault("tasks", {})
+                if what not in tasks:
+                    tasks[what] = state["prog"].add_task(what, total=total)
+                state["prog"].update(tasks[what], completed=done, total=total)
+                return
+            # a log line at each tenth that comes a second or more after the last, and at
+            # the end: long work shows it is alive, quick work says one line
+            now = time.perf_counter()
+            step = max(1, total // 10)
+            last = state.setdefault(("last", what), state["t0"])
+            if done == total or (done % step == 0 and now - last >= 1.0):
+                state[("last", what)] = now
+                print(f"{what}: {done}/{total} ({now - state['t0']:.1f} s)", flush=True)
+
+        try:
+            yield tick
+        finally:
+            if "prog" in state:
+                state["prog"].stop()
 
     @contextmanager
     def step(self, label: str) -> Iterator[None]:

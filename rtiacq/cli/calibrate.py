@@ -92,8 +92,9 @@ def run(args: argparse.Namespace) -> int:
                              white_regions=tuple(_rect(r) for r in args.white_region),
                              dark_frame=args.dark, write_stack=args.write_stack,
                              white_frames=args.white_frames)
-    res = calibrate(folder, opt, out=out, lp=args.lp, space=args.input_space,
-                    report=args.report)
+    with rep.progress("decoding") as tick:
+        res = calibrate(folder, opt, out=out, lp=args.lp, space=args.input_space,
+                        report=args.report, progress=tick)
     lit = len(res.frames) - len(res.no_light)
     rep.say(f"calibrated {len(res.frames)} frames {res.size_px[0]}x{res.size_px[1]} "
             f"→ {out}")
