@@ -114,3 +114,25 @@ def test_write_stack_from_the_cli_applies_dark_and_intensity_once(tmp_path_facto
         assert np.allclose(m.lightfield.intensity, 1.0)
         k = m.names.index(lf.frames[17].rsplit(".", 1)[0] + ".png")
         assert np.array_equal(m.frame(k), read_float(out / "frames" / m.names[k]))
+
+
+def test_a_fit_of_a_calibrated_drifting_folder_uses_the_registered_frames(tmp_path_factory,
+                                                                           tmp_path):
+    """5 px drifts, 320 px: a PTM fitted from the calibrated folder reads the frames
+    registered. Measured PTM residual RMS: stationary 0.090, drifting registered 0.113,
+    drifting with ``--align off`` 0.203."""
+    from rtiacq.pipeline import fit_folder
+
+    cfg = dict(size_px=(320, 320), lights="49", spheres=2, sphere_diameter_px=60, seed=3)
+    rms = {}
+    for label, drift, align in (("still", 0, "off"), ("registered", 5, "auto"),
+                                ("unregistered", 5, "off")):
+        folder = scene(tmp_path_factory, drift_px=drift, **cfg)
+        cal = tmp_path / f"cal_{label}"
+        res = calibrate(folder / "frames", CalibrationOptions(align=align), out=cal,
+                        report=False)
+        assert res.alignment["applied"] == (label == "registered")
+        rms[label] = fit_folder(cal, "ptm", tmp_path / f"ptm_{label}").residual_rms
+    print("PTM residual RMS: " + ", ".join(f"{k} {v:.4f}" for k, v in rms.items()))
+    assert rms["registered"] <= 1.4 * rms["still"]
+    assert rms["unregistered"] >= 2.0 * rms["still"]
