@@ -212,7 +212,7 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
     box = (u0 - m, v0 - m, u0 + rw + m, v0 + rh + m)
     crops = [scan.crop_linear(int(i), box) for i in idx]
     basis = lights[idx] if lightfield is None else _window_irradiance(
-        lightfield, idx, (u0, v0, rw, rh), scan.size_px[0])
+        lightfield, idx, (u0, v0, rw, rh))
     out = np.asarray(shifts, np.float64).copy()
     start = out[idx] - out[0]
     for _ in range(2):  # the prediction improves once the far-off frames are re-started
@@ -233,14 +233,14 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
     return RefinedDrift(out, match, trusted, credible)
 
 
-def _window_irradiance(lightfield, frames, region, width_px: int) -> np.ndarray:
+def _window_irradiance(lightfield, frames, region) -> np.ndarray:
     """(n, h, w, 3) float64: each pixel's light direction times its intensity factor over
     the working region ``(u0, v0, w, h)`` (frame 1's grid), for the given frames."""
     u0, v0, rw, rh = region
     out = np.empty((len(frames), rh, rw, 3))
     for j, i in enumerate(frames):
-        dirs, k = lightfield.rows(int(i), v0, v0 + rh, width_px)
-        out[j] = dirs[:, u0:u0 + rw] * k[:, u0:u0 + rw, None]
+        dirs, k = lightfield.rows(int(i), v0, v0 + rh, rw, u0=u0)
+        out[j] = dirs * k[..., None]
     return out
 
 

@@ -112,9 +112,10 @@ class LightField:
 
         return _unit(lerp(d)), lerp(k)
 
-    def rows(self, frame_index: int, v0: int, v1: int,
-             width: int) -> tuple[np.ndarray, np.ndarray]:
-        """The light of every pixel of rows v0 … v1−1 (u = 0 … width−1).
+    def rows(self, frame_index: int, v0: int, v1: int, width: int, *,
+             u0: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """The light of every pixel of rows v0 … v1−1, columns u0 … u0 + width − 1 (by
+        default the whole row: u = 0 … width−1).
 
         Returns
         -------
@@ -123,7 +124,8 @@ class LightField:
         intensity : ndarray
             (v1 − v0, width) float32.
         """
-        wu = _matrix(np.asarray(self.grid_u, np.float64), np.arange(width, dtype=np.float64))
+        wu = _matrix(np.asarray(self.grid_u, np.float64),
+                     np.arange(u0, u0 + width, dtype=np.float64))
         wv = _matrix(np.asarray(self.grid_v, np.float64), np.arange(v0, v1, dtype=np.float64))
         d = np.einsum("rg,ghc,wh->rwc", wv, self.directions[frame_index].astype(np.float64), wu,
                       optimize=True)

@@ -70,3 +70,17 @@ def test_bad_files(tmp_path):
              directions=lf.directions, intensity=lf.intensity)
     with pytest.raises(FormatError, match="disagree"):
         read_lightfield(p)
+
+
+def test_rows_of_a_column_range_are_the_slice_of_the_whole_rows():
+    rng = np.random.default_rng(3)
+    d = rng.normal(size=(2, 5, 5, 3))
+    d[..., 2] = np.abs(d[..., 2]) + 1.0
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    gu, gv = LightField.grid_nodes((64, 48), 5)
+    lf = LightField(["a", "b"], gu, gv, d.astype(np.float32),
+                    rng.uniform(0.5, 1.5, (2, 5, 5)).astype(np.float32))
+    full_d, full_k = lf.rows(1, 10, 30, 64)
+    part_d, part_k = lf.rows(1, 10, 30, 20, u0=37)
+    np.testing.assert_allclose(part_d, full_d[:, 37:57], atol=1e-6)
+    np.testing.assert_allclose(part_k, full_k[:, 37:57], atol=1e-6)
