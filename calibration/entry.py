@@ -200,6 +200,16 @@ def calibrate(mlic, options: CalibrationOptions | None = None, *, out=None,
     return res
 
 
+def _cones(scan, spheres, f_px):
+    """Each sphere's rim cone when the camera is a pinhole (None: the orthographic camera,
+    or a sphere whose rim cannot be fitted)."""
+    if f_px is None:
+        return None
+    from calibration.silhouette import sphere_cone
+
+    return [sphere_cone(scan, s, f_px) for s in spheres]
+
+
 def _calibrate(mlic, opt: CalibrationOptions, *, progress=None) -> CalibrationResult:
     from concurrent.futures import ThreadPoolExecutor
 
@@ -308,7 +318,8 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     # --- per-sphere directions
     f_px, lens_why = camera_focal_px(opt.focal_mm, opt.sensor_width_mm, paths,
                                      scan.size_px[0])
-    dirs, unc, normals = sphere_directions(spheres, all_hl, first, n, f_px, scan.size_px)
+    dirs, unc, normals = sphere_directions(spheres, all_hl, first, n, f_px, scan.size_px,
+                                           cones=_cones(scan, spheres, f_px))
     rejected = []
     if not opt.spheres and len(spheres) > 1:
         spheres, all_hl, (dirs, unc, normals), rejected = drop_rejected(
@@ -359,7 +370,8 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
             all_hl = sphere_highlights(scan, spheres, shifts, opt)
         if refined is not None or np.any(shifts != first):
             dirs, unc, normals = sphere_directions(spheres, all_hl, shifts, n, f_px,
-                                                    scan.size_px)
+                                                    scan.size_px,
+                                                    cones=_cones(scan, spheres, f_px))
             usable = np.isfinite(dirs[..., 0])
             fused = fuse_directions(dirs, unc, sphere_ids=[s.id for s in spheres],
                                     usable=usable)

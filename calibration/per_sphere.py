@@ -26,10 +26,12 @@ def sphere_highlights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray
 
 
 def sphere_directions(spheres: list[Sphere], all_hl: list[list[Highlight]], shifts: np.ndarray,
-                      n: int, f_px: float | None, size_px: tuple[int, int]
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                      n: int, f_px: float | None, size_px: tuple[int, int], *,
+                      cones=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(S, N, 3) directions, (S, N) uncertainties (deg), (S, N, 3) normals from the
-    highlights mapped to frame 1's grid by ``shifts`` (N, 2)."""
+    highlights mapped to frame 1's grid by ``shifts`` (N, 2). With a pinhole camera,
+    ``cones`` (one :class:`calibration.silhouette.SphereCone` or None per sphere) place each
+    sphere by the cone fitted to its rim."""
     s_count = len(spheres)
     dirs = np.full((s_count, n, 3), np.nan)
     unc = np.full((s_count, n), np.inf)
@@ -42,8 +44,11 @@ def sphere_directions(spheres: list[Sphere], all_hl: list[list[Highlight]], shif
         pos = np.array([h.position_px for h in hl if h.position_px is not None])
         pos = pos - shifts[ok]
         if f_px is not None:
-            dirs[k, ok] = directions_perspective(s.center_px, s.radius_px, pos,
-                                                 size_px=size_px, f_px=f_px)
+            cone = cones[k] if cones else None
+            dirs[k, ok] = directions_perspective(
+                s.center_px if cone is None else cone.axis_px, s.radius_px, pos,
+                size_px=size_px, f_px=f_px,
+                half_angle_rad=None if cone is None else cone.half_angle_rad)
         else:
             dirs[k, ok] = directions_orthographic(s.center_px, s.radius_px, pos)
         normals[k, ok] = sphere_normals(s.center_px, s.radius_px, pos)

@@ -116,7 +116,8 @@ def focal_px_from_mm(focal_mm: float, sensor_width_mm: float, width_px: int) -> 
     return float(focal_mm) * float(width_px) / float(sensor_width_mm)
 
 
-def _rays(u, v, principal_px, f_px: float) -> np.ndarray:
+def pixel_rays(u, v, principal_px, f_px: float) -> np.ndarray:
+    """Unit rays (..., 3) of pixels (u, v) for a pinhole at the origin looking along −z."""
     u = np.asarray(u, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
     d = np.stack([(u - principal_px[0]) / f_px, -(v - principal_px[1]) / f_px,
@@ -125,7 +126,8 @@ def _rays(u, v, principal_px, f_px: float) -> np.ndarray:
 
 
 def directions_perspective(center_px, radius_px: float, highlights_px, *,
-                           size_px: tuple[int, int], f_px: float) -> np.ndarray:
+                           size_px: tuple[int, int], f_px: float,
+                           half_angle_rad: float | None = None) -> np.ndarray:
     """Light directions from highlights with a pinhole camera (§1d).
 
     The camera looks along −z from the origin; pixel rays are
@@ -133,7 +135,9 @@ def directions_perspective(center_px, radius_px: float, highlights_px, *,
     through the fitted centre at distance ``1/sin α``, α the half-angle subtended by the rim
     across the radial direction; each highlight ray is intersected with it (nearer root), the
     view vector reflected about the normal. Reduces to :func:`directions_orthographic` as
-    ``f_px → ∞``.
+    ``f_px → ∞``. With ``half_angle_rad`` (a cone fitted to the rim,
+    :mod:`calibration.silhouette`) ``center_px`` is where the ray to the sphere's centre
+    meets the image and α is given.
 
     Returns
     -------
@@ -144,13 +148,14 @@ def directions_perspective(center_px, radius_px: float, highlights_px, *,
     radial = np.array([cu - pp[0], cv - pp[1]])
     nr = np.linalg.norm(radial)
     t = np.array([-radial[1], radial[0]]) / nr if nr > 1e-9 else np.array([1.0, 0.0])
-    a = _rays(cu + radius_px * t[0], cv + radius_px * t[1], pp, f_px)
-    b = _rays(cu - radius_px * t[0], cv - radius_px * t[1], pp, f_px)
-    half = 0.5 * np.arccos(np.clip(float(a @ b), -1.0, 1.0))
-    wdir = _rays(cu, cv, pp, f_px)
+    a = pixel_rays(cu + radius_px * t[0], cv + radius_px * t[1], pp, f_px)
+    b = pixel_rays(cu - radius_px * t[0], cv - radius_px * t[1], pp, f_px)
+    half = (0.5 * np.arccos(np.clip(float(a @ b), -1.0, 1.0)) if half_angle_rad is None
+            else float(half_angle_rad))
+    wdir = pixel_rays(cu, cv, pp, f_px)
     centre = wdir / np.sin(half)
     hl = np.asarray(highlights_px, dtype=np.float64).reshape(-1, 2)
-    d = _rays(hl[:, 0], hl[:, 1], pp, f_px)
+    d = pixel_rays(hl[:, 0], hl[:, 1], pp, f_px)
     dc = d @ centre
     # stable forms: disc = 1 − |d × C|², nearer root t = (|C|² − 1) / (d·C + √disc)
     cross = np.cross(d, centre[None, :])

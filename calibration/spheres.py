@@ -250,6 +250,30 @@ def _rim_contrast(img: np.ndarray, center, radius: float) -> float:
     return max(a / b, b / a)
 
 
+def rim_images(scan: StackScan, box, center_px, radius_px: float, *,
+               min_median_contrast: float = 3.0) -> tuple[list, list]:
+    """The two images a rim is measured on, cropped to ``box``, and the mask of each whose
+    edges are not trusted: the stack's max (edges near clipped pixels dropped) and a
+    silhouette image (the median, or the linear mean where the median shows the rim with
+    less than ``min_median_contrast``)."""
+    u0, v0 = box[0], box[1]
+    native = scan.crop_stack(box)
+    mx = scan.to_linear(native.max(axis=0))
+    # the silhouette: the stack's median (free of glints and grazing rim reflections) where
+    # it shows the rim with contrast; on a dark or metallic background its contrast is a few
+    # grey levels and the linear mean, far less noisy, is used instead
+    med = scan.to_linear(np.round(stack_median(native)).astype(native.dtype))
+    c0 = (center_px[0] - u0, center_px[1] - v0)
+    if _rim_contrast(med, c0, radius_px) < min_median_contrast:
+        med = np.mean([scan.to_linear(f) for f in native], axis=0, dtype=np.float64)
+    # a clipped background (a metallic object lit in some frame) pulls the max image's
+    # steepest edge inward: rays whose edge lies within 2 px of a clipped pixel are dropped
+    top = float(scan.to_linear(np.array([int(np.ceil(0.98 * scan.full_scale))],
+                                        dtype=native.dtype))[0])
+    clipped = cv2.dilate((mx >= top).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    return [mx, med], [clipped, None]
+
+
 def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: int = 1,
                   kind: str = "black", source: str = "auto", n_rays: int = 360,
                   min_median_contrast: float = 3.0) -> Sphere:
@@ -262,22 +286,8 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
     """
     box = crop_box(center_px, radius_px, scan.size_px)
     u0, v0 = box[0], box[1]
-    native = scan.crop_stack(box)
-    mx = scan.to_linear(native.max(axis=0))
-    # the silhouette: the stack's median (free of glints and grazing rim reflections) where
-    # it shows the rim with contrast; on a dark or metallic background its contrast is a few
-    # grey levels and the linear mean, far less noisy, is used instead
-    med = scan.to_linear(np.round(stack_median(native)).astype(native.dtype))
-    c0 = (center_px[0] - u0, center_px[1] - v0)
-    if _rim_contrast(med, c0, radius_px) < min_median_contrast:
-        med = np.mean([scan.to_linear(f) for f in native], axis=0, dtype=np.float64)
-    images = [mx, med]
-    # a clipped background (a metallic object lit in some frame) pulls the max image's
-    # steepest edge inward: rays whose edge lies within 2 px of a clipped pixel are dropped
-    top = float(scan.to_linear(np.array([int(np.ceil(0.98 * scan.full_scale))],
-                                        dtype=native.dtype))[0])
-    clipped = cv2.dilate((mx >= top).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
-    excludes = [clipped, None]
+    images, excludes = rim_images(scan, box, center_px, radius_px,
+                                  min_median_contrast=min_median_contrast)
     c = np.array([center_px[0] - u0, center_px[1] - v0], dtype=np.float64)
     r = float(radius_px)
     best: CircleFit | None = None

@@ -52,7 +52,7 @@ def test_marble_half_size_fast(shared_data):
 # Relight measured every highlight against one fixed circle (no drift correction) with the
 # orthographic camera (the project's lens has no focal length): compared like with like. By
 # default rtiacq follows the marble's drift and takes the lens from EXIF (50 mm on a 23.0 mm
-# sensor: the pinhole camera moves the marble's lights 0.25° further from Relight's, 1.61°).
+# sensor: the pinhole camera moves the marble's lights 0.2° further from Relight's, 1.57°).
 _AS_RELIGHT = dict(align="off", focal_mm=0)
 
 
@@ -224,8 +224,8 @@ def test_marble_default_options_calibrate_every_frame(marble):
     scene not Lambertian enough (median match 0.20) and the rims' decision stands: 12 frames
     shifted, up to 7.7 px. The stack does drift: registered by those shifts the rim fits with
     RMS 1.65 px instead of 2.80 px, and the sphere is refitted there. Relight measured every
-    frame against one fixed circle with the orthographic camera, hence 3.0° mean against its
-    directions (2.8° orthographic, 1.36° orthographic without the drift correction)."""
+    frame against one fixed circle with the orthographic camera, hence 2.27° mean against
+    its directions (2.8° orthographic, 1.36° orthographic without the drift correction)."""
     res = calibrate(marble, CalibrationOptions())
     assert len(res.spheres) == 1
     assert np.isfinite(res.lights.directions).all()

@@ -199,25 +199,27 @@ def test_white_auto_finds_the_patches(tmp_path_factory):
         assert abs(best[2] - rw) <= 4 and abs(best[3] - rh) <= 4
 
 
-def test_perspective_from_exif(tmp_path_factory, tmp_path):
+@pytest.mark.parametrize("focal_mm, mean_deg, max_deg", [(100.0, 0.3, 1.0), (50.0, 0.6, 6.0)])
+def test_perspective_from_exif(tmp_path_factory, tmp_path, focal_mm, mean_deg, max_deg):
     """Frames whose EXIF gives the focal length and focal-plane resolution get the pinhole
-    reflection without any option. Simulated 100 mm lens on a 36 mm sensor (20° field,
-    spheres 7° off axis), 384 px, two 80 px spheres, 49 directional lights; measured: mean
-    0.23°, max 0.80° per sphere, against 8.1° / 12.9° with ``--focal 0`` (orthographic).
-    (An extreme 35 mm lens at 37 mm, 54° field, still reads 8° mean: the spheres near the
-    corners are ellipses there, fitted as circles.)"""
+    reflection without any option, each sphere placed by the cone fitted to its rim rays
+    (off axis the rim is an ellipse: a circle reads the sphere's direction and size wrong).
+    384 px, two 80 px spheres in the corners, 49 directional lights, 36 mm sensor.
+    Measured per sphere, mean / max: 100 mm (20° field): 0.14° / 0.59° (circle: 0.23° /
+    0.80°; orthographic ``--focal 0``: 8.1° / 12.9°); 50 mm (40° field): 0.47° / 5.2°
+    (circle: 5.0° / 14°), the max at 10° lights whose highlight sits on the rim's far side."""
     import shutil
 
     from PIL import Image
 
     folder = scene(tmp_path_factory, size_px=(384, 384), lights="49", spheres=2,
-                   sphere_diameter_px=80, focal_mm=100.0)
+                   sphere_diameter_px=80, focal_mm=focal_mm)
     shots = tmp_path / "shots"
     shots.mkdir()
     for p in sorted((folder / "frames").glob("*.jpg")):
         exif = Image.Exif()
         ifd = exif.get_ifd(0x8769)
-        ifd[37386], ifd[41486], ifd[41488] = 100.0, 384 / 36.0, 4  # mm, px per mm, unit mm
+        ifd[37386], ifd[41486], ifd[41488] = focal_mm, 384 / 36.0, 4  # mm, px/mm, unit mm
         with Image.open(p) as im:
             im.save(shots / p.name, quality=97, exif=exif)
     shutil.copy(folder / "lights.lp", shots / "lights.lp")
@@ -231,7 +233,7 @@ def test_perspective_from_exif(tmp_path_factory, tmp_path):
                                  np.array(true_sphere(t, s.center_px)["directions"]))
                        for k, s in enumerate(res.spheres)]
     for label, e in errs.items():
-        print(f"perspective from EXIF, {label}: " + ", ".join(
+        print(f"{focal_mm:g} mm lens, {label}: " + ", ".join(
             f"mean {np.nanmean(x):.2f}° max {np.nanmax(x):.2f}°" for x in e))
-    assert all(np.nanmean(x) <= 0.3 and np.nanmax(x) <= 1.0 for x in errs["exif"])
+    assert all(np.nanmean(x) <= mean_deg and np.nanmax(x) <= max_deg for x in errs["exif"])
     assert all(np.nanmean(x) >= 5.0 for x in errs["orthographic"])

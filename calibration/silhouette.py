@@ -1,0 +1,77 @@
+"""A sphere under a pinhole camera, from its rim: the cone of rays that graze it.
+
+Off the optical axis the rim is an ellipse elongated radially (by about 1/cos of the
+off-axis angle), and a circle fitted to it gives neither the sphere's direction nor its
+angular size (CALIBRATION.md §1d). Every rim ray makes the same angle α with the ray to the
+sphere's centre, so the cone's axis and α are fitted to the rim rays directly, robustly;
+near the axis this is the circle fit again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from calibration.circle import radial_edge_points
+from calibration.reflection import pixel_rays
+from calibration.scan import StackScan
+from calibration.spheres import Sphere, crop_box, rim_images
+from rtiacq.core.geometry import image_centre_px
+
+
+@dataclass(frozen=True)
+class SphereCone:
+    """``axis_px``: where the ray to the sphere's centre meets the image; ``half_angle_rad``:
+    the sphere's angular radius; ``rms_px``: the rim rays' spread about the cone (px)."""
+
+    axis_px: tuple[float, float]
+    half_angle_rad: float
+    rms_px: float
+
+
+def fit_cone(points_px: np.ndarray, size_px: tuple[int, int], f_px: float,
+             start_px: tuple[float, float], start_radius_px: float) -> SphereCone:
+    """The cone through the rim points' rays (Huber loss, scale 0.5 px)."""
+    pp = image_centre_px(size_px)
+    rays = pixel_rays(points_px[:, 0], points_px[:, 1], pp, f_px)
+
+    def resid(x):
+        w = pixel_rays(x[0], x[1], pp, f_px)
+        return (np.arccos(np.clip(rays @ w, -1.0, 1.0)) - x[2]) * f_px
+
+    off = np.hypot(start_px[0] - pp[0], start_px[1] - pp[1])
+    x0 = [start_px[0], start_px[1], np.arctan2(start_radius_px, np.hypot(f_px, off))]
+    sol = least_squares(resid, x0, loss="huber", f_scale=0.5, x_scale=[1.0, 1.0, 1.0 / f_px])
+    r = resid(sol.x)
+    good = np.abs(r) <= 3 * (1.4826 * np.median(np.abs(r)) + 1e-9)
+    return SphereCone((float(sol.x[0]), float(sol.x[1])), float(sol.x[2]),
+                      float(np.sqrt(np.mean(r[good] ** 2))))
+
+
+def sphere_cone(scan: StackScan, sphere: Sphere, f_px: float, *,
+                n_rays: int = 360) -> SphereCone | None:
+    """The cone of ``sphere`` from the rim in the stack median (rays from the fitted
+    circle's centre, searched only as far as the elongation expected at the sphere's
+    off-axis angle, plus 5 %: the cast shadow and the highlights lie beyond)."""
+    pp = image_centre_px(scan.size_px)
+    off = np.hypot(sphere.center_px[0] - pp[0], sphere.center_px[1] - pp[1])
+    search = min(0.3, 0.05 + 1.5 * (np.hypot(1.0, off / f_px) - 1.0))
+    box = crop_box(sphere.center_px, sphere.radius_px, scan.size_px)
+    c = (sphere.center_px[0] - box[0], sphere.center_px[1] - box[1])
+    cones = []
+    for img, excl in zip(*rim_images(scan, box, sphere.center_px, sphere.radius_px),
+                         strict=True):
+        pts, _strength = radial_edge_points(img, c, sphere.radius_px, n_rays=n_rays,
+                                            search=search, exclude=excl)
+        cones.append(None if len(pts) < n_rays // 2 else fit_cone(
+            pts + np.array([box[0], box[1]], np.float64), scan.size_px, f_px,
+            sphere.center_px, sphere.radius_px))
+    on_max, on_silhouette = cones
+    # as the circle fit chooses (spheres.refine_sphere): the silhouette image, unless the
+    # max's rim is markedly more regular
+    if on_silhouette is None or (on_max is not None
+                                 and on_silhouette.rms_px > 1.5 * on_max.rms_px):
+        return on_max
+    return on_silhouette
