@@ -28,7 +28,8 @@ from calibration.near import (
 )
 from calibration.per_sphere import sphere_directions, sphere_highlights
 from calibration.register import warps_from_shifts
-from calibration.scan import scan_frames
+from calibration.scan import frame_source, scan_frames
+from calibration.silhouette import sphere_cones
 from calibration.spheres import (
     Sphere,
     crop_box,
@@ -109,25 +110,6 @@ class CalibrationResult:
     rejected: list = field(default_factory=list)
 
 
-def _frame_source(mlic):
-    """(names, paths, reader, encoding) from an MLIC, an InputSet or a list of paths."""
-    from rtiacq.core.imageio import read_image
-
-    if hasattr(mlic, "native") and hasattr(mlic, "frames"):
-        names = [f.name for f in mlic.frames]
-        paths = [str(getattr(f, "path", f.name)) for f in mlic.frames]
-        return names, paths, mlic.native, getattr(mlic, "encoding", "srgb")
-    paths = [Path(p) for p in (mlic.frame_paths if hasattr(mlic, "frame_paths") else mlic)]
-    enc = getattr(mlic, "encoding", None)
-
-    def reader(i: int) -> np.ndarray:
-        return read_image(paths[i], space=enc if enc in ("srgb", "linear") else "auto").pixels
-
-    if enc is None:
-        enc = read_image(paths[0]).encoding
-    return [p.name for p in paths], [str(p) for p in paths], reader, enc
-
-
 def _timed(fn, *args):
     t0 = time.perf_counter()
     out = fn(*args)
@@ -194,20 +176,10 @@ def calibrate(mlic, options: CalibrationOptions | None = None, *, out=None,
         if opt.write_stack:
             from calibration.stack_output import stack_writer
 
-            writer = stack_writer(_frame_source(mlic), res, progress=progress)
+            writer = stack_writer(frame_source(mlic), res, progress=progress)
         write_calibration(res, out, input_folder=input_folder, lp_path=lp_used, report=report,
                           stack_writer=writer)
     return res
-
-
-def _cones(scan, spheres, f_px):
-    """Each sphere's rim cone when the camera is a pinhole (None: the orthographic camera,
-    or a sphere whose rim cannot be fitted)."""
-    if f_px is None:
-        return None
-    from calibration.silhouette import sphere_cone
-
-    return [sphere_cone(scan, s, f_px) for s in spheres]
 
 
 def _calibrate(mlic, opt: CalibrationOptions, *, progress=None) -> CalibrationResult:
@@ -224,7 +196,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     steps: list[Step] = []
     notes: list[str] = []
     tick = _Timer()
-    names, paths, reader, encoding = _frame_source(mlic)
+    names, paths, reader, encoding = frame_source(mlic)
     dark_name = dark_path = None
     if opt.dark_frame:
         names, paths, reader, dark_path = with_dark_frame(names, paths, reader, encoding,
@@ -319,7 +291,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     f_px, lens_why = camera_focal_px(opt.focal_mm, opt.sensor_width_mm, paths,
                                      scan.size_px[0])
     dirs, unc, normals = sphere_directions(spheres, all_hl, first, n, f_px, scan.size_px,
-                                           cones=_cones(scan, spheres, f_px))
+                                           cones=sphere_cones(scan, spheres, f_px))
     rejected = []
     if not opt.spheres and len(spheres) > 1:
         spheres, all_hl, (dirs, unc, normals), rejected = drop_rejected(
@@ -371,7 +343,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         if refined is not None or np.any(shifts != first):
             dirs, unc, normals = sphere_directions(spheres, all_hl, shifts, n, f_px,
                                                     scan.size_px,
-                                                    cones=_cones(scan, spheres, f_px))
+                                                    cones=sphere_cones(scan, spheres, f_px))
             usable = np.isfinite(dirs[..., 0])
             fused = fuse_directions(dirs, unc, sphere_ids=[s.id for s in spheres],
                                     usable=usable)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -196,3 +197,22 @@ def registered_view(scan: StackScan, shifts_px: np.ndarray, *,
                             for i, f in enumerate(scan.reduced)])
     return RegisteredScan(scan.size_px, scan.scale, reduced, scan.gray, scan.encoding,
                           scan.full_scale, scan.offset_px, s)
+
+
+def frame_source(mlic):
+    """(names, paths, reader, encoding) from an MLIC, an InputSet or a list of paths."""
+    from rtiacq.core.imageio import read_image
+
+    if hasattr(mlic, "native") and hasattr(mlic, "frames"):
+        names = [f.name for f in mlic.frames]
+        paths = [str(getattr(f, "path", f.name)) for f in mlic.frames]
+        return names, paths, mlic.native, getattr(mlic, "encoding", "srgb")
+    paths = [Path(p) for p in (mlic.frame_paths if hasattr(mlic, "frame_paths") else mlic)]
+    enc = getattr(mlic, "encoding", None)
+
+    def reader(i: int) -> np.ndarray:
+        return read_image(paths[i], space=enc if enc in ("srgb", "linear") else "auto").pixels
+
+    if enc is None:
+        enc = read_image(paths[0]).encoding
+    return [p.name for p in paths], [str(p) for p in paths], reader, enc

@@ -75,3 +75,11 @@ def sphere_cone(scan: StackScan, sphere: Sphere, f_px: float, *,
                                  and on_silhouette.rms_px > 1.5 * on_max.rms_px):
         return on_max
     return on_silhouette
+
+
+def sphere_cones(scan: StackScan, spheres: list[Sphere], f_px: float | None):
+    """Each sphere's rim cone when the camera is a pinhole; None for the orthographic
+    camera (and in the list for a sphere whose rim cannot be fitted)."""
+    if f_px is None:
+        return None
+    return [sphere_cone(scan, s, f_px) for s in spheres]
