@@ -16,10 +16,11 @@ from rtiacq.core.lightfield import LightField
 def with_dark_frame(names, paths, reader, encoding, dark):
     """Drop the dark frame from the stack (when it is one of the frames) and subtract it,
     in linear light, from every frame the reader returns. Returns (names, paths, reader,
-    the dark frame's path)."""
+    the dark frame's path, the dark frame (H, W, 3) float32 linear), the dark decoded as
+    every later reader of the calibration decodes it (``read_float``)."""
     from calibration.intensity import subtract_dark
     from rtiacq.core.colour import linear_to_srgb
-    from rtiacq.core.imageio import read_image, to_float
+    from rtiacq.core.imageio import read_float, to_float
 
     dp = Path(dark)
     idx = [i for i, p in enumerate(paths) if Path(p).name == dp.name]
@@ -27,22 +28,23 @@ def with_dark_frame(names, paths, reader, encoding, dark):
         dp = Path(paths[idx[0]])
     elif not dp.is_file() and paths and (Path(paths[0]).parent / dark).is_file():
         dp = Path(paths[0]).parent / dark  # a name in the input folder
-    d = read_image(dp).pixels
-    full = 255.0 if d.dtype == np.uint8 else 65535.0
-    d_lin = to_float(d, encoding)
+    d_lin = read_float(dp)
     keep = [i for i in range(len(paths)) if i not in idx]
 
     def sub_reader(k: int) -> np.ndarray:
         a = reader(keep[k])
-        if a.shape != d.shape:
-            raise CalibrationError(f"dark frame {dp.name} is {d.shape[1]}x{d.shape[0]}, the "
-                                   f"frames {a.shape[1]}x{a.shape[0]}", path=dp)
+        if a.shape != d_lin.shape:
+            raise CalibrationError(f"dark frame {dp.name} is {d_lin.shape[1]}x"
+                                   f"{d_lin.shape[0]}, the frames {a.shape[1]}x{a.shape[0]}",
+                                   path=dp)
         x = subtract_dark(to_float(a, encoding), d_lin)  # both in [0, 1]: so is x
         if encoding == "srgb":
             x = linear_to_srgb(x)
-        return np.round(x * full).astype(a.dtype)
+        if a.dtype.kind != "u":  # a float stack holds [0, 1] values
+            return x.astype(a.dtype)
+        return np.round(x * np.iinfo(a.dtype).max).astype(a.dtype)
 
-    return [names[i] for i in keep], [paths[i] for i in keep], sub_reader, dp
+    return [names[i] for i in keep], [paths[i] for i in keep], sub_reader, dp, d_lin
 
 
 def auto_white(scan: StackScan, spheres: list[Sphere], finder) -> list[tuple]:
@@ -64,14 +66,14 @@ def auto_white(scan: StackScan, spheres: list[Sphere], finder) -> list[tuple]:
 
 
 def flat_field_step(scan: StackScan, opt, lf: LightField, positions, directions: np.ndarray,
-                    spheres=(), dark_path=None) -> tuple[dict | None, LightField, bool, str]:
+                    spheres=(), dark_linear=None) -> tuple[dict | None, LightField, bool, str]:
     """Flat field from white references (calibration.flatfield, or separate white-target
     frames: calibration.white_frames), into ``lf.intensity``.
 
     Returns (document for calibration.json or None, light field, done, reason).
     """
     if opt.white_frames:
-        return _white_frames_step(scan, opt, lf, dark_path)
+        return _white_frames_step(scan, opt, lf, dark_linear)
     rects = [tuple(int(x) for x in r) for r in opt.white_regions]
     if not rects and opt.white in ("auto", "patches"):
         try:
@@ -113,13 +115,11 @@ def flat_field_step(scan: StackScan, opt, lf: LightField, positions, directions:
              "vignetting_focal_px": flat.focal_px, "samples": flat.n_samples}, lf, True, reason)
 
 
-def _white_frames_step(scan: StackScan, opt, lf: LightField, dark_path):
+def _white_frames_step(scan: StackScan, opt, lf: LightField, dark_linear):
     from calibration.white_frames import intensity_from_white_frames, match_white_frames
-    from rtiacq.core.imageio import read_float
 
     paths, how = match_white_frames(opt.white_frames, list(lf.frames))
-    dark = None if dark_path is None else read_float(dark_path)
-    k, doc = intensity_from_white_frames(paths, lf, scan.size_px, dark_linear=dark)
+    k, doc = intensity_from_white_frames(paths, lf, scan.size_px, dark_linear=dark_linear)
     doc["matched_by"] = how
     lf = LightField(lf.frames, lf.grid_u, lf.grid_v, lf.directions, k)
     reason = (f"{len(paths)} white-target frames from {opt.white_frames} (matched by {how}), "

@@ -108,6 +108,7 @@ class CalibrationResult:
     overlays: dict = field(default_factory=dict)
     disagreement: list = field(default_factory=list)
     rejected: list = field(default_factory=list)
+    dark_linear: np.ndarray | None = None  # the subtracted dark frame, for --write-stack
 
 
 def _timed(fn, *args):
@@ -197,10 +198,10 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     notes: list[str] = []
     tick = _Timer()
     names, paths, reader, encoding = frame_source(mlic)
-    dark_name = dark_path = None
+    dark_name = dark_path = dark_linear = None
     if opt.dark_frame:
-        names, paths, reader, dark_path = with_dark_frame(names, paths, reader, encoding,
-                                                          opt.dark_frame)
+        names, paths, reader, dark_path, dark_linear = with_dark_frame(
+            names, paths, reader, encoding, opt.dark_frame)
         dark_name = dark_path.name
     n = len(names)
     if n < 2:
@@ -403,18 +404,18 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     flat_doc, lf, done, why = flat_field_step(scan, opt, lf,
                                               positions if model.chosen == "near" else None,
                                               fused.directions, spheres=spheres,
-                                              dark_path=dark_path)
+                                              dark_linear=dark_linear)
     steps.append(Step("flat_field", done, why, tick()))
     steps.append(Step("dark_frame", dark_name is not None,
                       f"{dark_name} subtracted in linear light from every frame before any "
                       "measurement" if dark_name else "no dark frame given (--dark)", 0.0))
     intensity = {"flat_field": flat_doc, "inverse_square": model.chosen == "near",
                  "dark_frame": dark_name,
-                 "dark_frame_path": None if dark_path is None else str(Path(dark_path).resolve())}
+                 "dark_frame_path": None if dark_path is None else str(dark_path.resolve())}
     return CalibrationResult(
         frames=names, frame_paths=paths, size_px=scan.size_px, spheres=spheres,
         highlights=all_hl, sphere_directions=dirs, sphere_uncertainty_deg=unc, lights=fused,
         light_flags=flags, model=model, positions=positions, lp_directions=lp_dirs,
         lightfield=lf, alignment=alignment, intensity=intensity, no_light=no_light,
         steps=steps, mm_per_px=mm, notes=notes, overlays=overlays,
-        disagreement=disagreement, rejected=rejected)
+        disagreement=disagreement, rejected=rejected, dark_linear=dark_linear)

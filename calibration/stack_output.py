@@ -52,13 +52,11 @@ def stack_writer(source, res, *, progress=None) -> Callable[[Path], dict]:
     """``folder -> stack document`` for a calibration result: its frames decoded again from
     ``source`` = ``(names, paths, reader, encoding)`` (the entry point's frame source, the
     dark frame still in it) and corrected."""
-    from rtiacq.core.imageio import read_float, to_float
+    from rtiacq.core.imageio import to_float
 
     names, _paths, reader, encoding = source
     index = {nm: k for k, nm in enumerate(names)}
-    dark_path = res.intensity.get("dark_frame_path")
-    corr = FrameCorrections.build(res.frames, res.alignment.get("warps"),
-                                  None if dark_path is None else read_float(dark_path),
+    corr = FrameCorrections.build(res.frames, res.alignment.get("warps"), res.dark_linear,
                                   res.intensity.get("dark_frame"))
 
     def read_linear(i: int) -> np.ndarray:

@@ -17,7 +17,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from calibration.intensity import normalise_intensity
+from calibration.intensity import normalise_intensity, subtract_dark
 from rtiacq.core.errors import CalibrationError, InputError
 from rtiacq.core.lightfield import LightField
 
@@ -125,7 +125,7 @@ def intensity_from_white_frames(paths: list[Path], lf: LightField, size_px: tupl
             raise InputError(f"white frame is {x.shape[1]}x{x.shape[0]}, the frames {w}x{h}; "
                              f"shoot the white target with the same camera settings", path=p)
         if dark_linear is not None:
-            x = np.maximum(x - dark_linear, 0.0)
+            x = subtract_dark(x, dark_linear)
         clipped += int(np.count_nonzero(x.max(axis=2) >= 0.999))
         lum = x.mean(axis=2, dtype=np.float32)  # the channel mean, as the white patches
         nodes, tex = _low_pass_at_nodes(lum, sigma, lf.grid_u, lf.grid_v)
