@@ -291,8 +291,9 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     # --- per-sphere directions
     f_px, lens_why = camera_focal_px(opt.focal_mm, opt.sensor_width_mm, paths,
                                      scan.size_px[0])
+    cones: dict = {}  # rim cones by circle (pinhole camera), fitted once per sphere
     dirs, unc, normals = sphere_directions(spheres, all_hl, first, n, f_px, scan.size_px,
-                                           cones=sphere_cones(scan, spheres, f_px))
+                                           cones=sphere_cones(scan, spheres, f_px, cache=cones))
     rejected = []
     if not opt.spheres and len(spheres) > 1:
         spheres, all_hl, (dirs, unc, normals), rejected = drop_rejected(
@@ -342,9 +343,9 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         if np.abs(shifts - first).max() > 0.5:  # the spheres sit elsewhere: search again
             all_hl = sphere_highlights(scan, spheres, shifts, opt)
         if refined is not None or np.any(shifts != first):
-            dirs, unc, normals = sphere_directions(spheres, all_hl, shifts, n, f_px,
-                                                    scan.size_px,
-                                                    cones=sphere_cones(scan, spheres, f_px))
+            dirs, unc, normals = sphere_directions(
+                spheres, all_hl, shifts, n, f_px, scan.size_px,
+                cones=sphere_cones(scan, spheres, f_px, cache=cones))
             usable = np.isfinite(dirs[..., 0])
             fused = fuse_directions(dirs, unc, sphere_ids=[s.id for s in spheres],
                                     usable=usable)

@@ -77,9 +77,16 @@ def sphere_cone(scan: StackScan, sphere: Sphere, f_px: float, *,
     return on_silhouette
 
 
-def sphere_cones(scan: StackScan, spheres: list[Sphere], f_px: float | None):
+def sphere_cones(scan: StackScan, spheres: list[Sphere], f_px: float | None, *,
+                 cache: dict | None = None):
     """Each sphere's rim cone when the camera is a pinhole; None for the orthographic
-    camera (and in the list for a sphere whose rim cannot be fitted)."""
+    camera (and in the list for a sphere whose rim cannot be fitted). ``cache`` keeps the
+    cones by circle, so that a sphere that did not move is not fitted again."""
     if f_px is None:
         return None
-    return [sphere_cone(scan, s, f_px) for s in spheres]
+    cache = {} if cache is None else cache
+    for s in spheres:
+        key = (tuple(s.center_px), float(s.radius_px))
+        if key not in cache:
+            cache[key] = sphere_cone(scan, s, f_px)
+    return [cache[(tuple(s.center_px), float(s.radius_px))] for s in spheres]
