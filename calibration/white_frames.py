@@ -12,6 +12,7 @@ object's height (a height error changes the distance to near LEDs).
 from __future__ import annotations
 
 import os
+from functools import lru_cache
 from pathlib import Path
 
 import cv2
@@ -51,30 +52,46 @@ def match_white_frames(folder: str | os.PathLike, names: list[str]) -> tuple[lis
     return images, "order"
 
 
-def _local_linear_smooth(img: np.ndarray, sigma_px: float) -> np.ndarray:
-    """Gaussian-weighted local linear regression of ``img`` (H, W): a low-pass whose value
-    at the border is not biased by the image's slope there (a plain blur with reflected
-    edges flattens the vignetting fall-off into a ~2 % overestimate at the frame edge)."""
-    h, w = img.shape
-    f = np.asarray(img, np.float64)
+@lru_cache(maxsize=4)
+def _local_linear_weights(shape: tuple[int, int], sigma_px: float
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For :func:`_local_linear_smooth`: the pixel coordinates (uu, vv) and, per pixel, the
+    first row (H, W, 3) of the inverse of its Gaussian-weighted moment matrix of
+    ``(1, u − u_p, v − v_p)``. They depend on the frame size only: computed once per size."""
+    h, w = shape
     vv, uu = np.mgrid[0:h, 0:w].astype(np.float64)
 
     def g(a):
         return cv2.GaussianBlur(a, (0, 0), sigma_px, borderType=cv2.BORDER_CONSTANT)
 
-    s0, su, sv = g(np.ones_like(f)), g(uu), g(vv)
+    s0, su, sv = g(np.ones_like(uu)), g(uu), g(vv)
     suu, suv, svv = g(uu * uu), g(uu * vv), g(vv * vv)
-    f0, fu, fv = g(f), g(uu * f), g(vv * f)
     # moments about each pixel (q − p) instead of about the origin
     m_u, m_v = su - uu * s0, sv - vv * s0
     m_uu = suu - 2 * uu * su + uu * uu * s0
     m_vv = svv - 2 * vv * sv + vv * vv * s0
     m_uv = suv - uu * sv - vv * su + uu * vv * s0
-    r_u, r_v = fu - uu * f0, fv - vv * f0
     a = np.stack([np.stack([s0, m_u, m_v], -1), np.stack([m_u, m_uu, m_uv], -1),
                   np.stack([m_v, m_uv, m_vv], -1)], -2)
-    b = np.stack([f0, r_u, r_v], -1)[..., None]
-    return np.linalg.solve(a, b)[..., 0, 0]
+    row = np.linalg.inv(a)[..., 0, :]
+    for x in (uu, vv, row):
+        x.flags.writeable = False
+    return uu, vv, row
+
+
+def _local_linear_smooth(img: np.ndarray, sigma_px: float) -> np.ndarray:
+    """Gaussian-weighted local linear regression of ``img`` (H, W): a low-pass whose value
+    at the border is not biased by the image's slope there (a plain blur with reflected
+    edges flattens the vignetting fall-off into a ~2 % overestimate at the frame edge)."""
+    f = np.asarray(img, np.float64)
+    uu, vv, row = _local_linear_weights(f.shape, float(sigma_px))
+
+    def g(a):
+        return cv2.GaussianBlur(a, (0, 0), sigma_px, borderType=cv2.BORDER_CONSTANT)
+
+    f0 = g(f)
+    r_u, r_v = g(uu * f) - uu * f0, g(vv * f) - vv * f0
+    return row[..., 0] * f0 + row[..., 1] * r_u + row[..., 2] * r_v
 
 
 def _low_pass_at_nodes(lum: np.ndarray, sigma_px: float, grid_u: np.ndarray,
