@@ -36,7 +36,7 @@ def write_corrected_stack(folder: Path, names: list[str], read_linear: Callable[
     for i, name in enumerate(names):
         x = corrections.apply(read_linear(i), name)
         h, w = x.shape[:2]
-        _dirs, k = lightfield.rows(i, 0, h, w)
+        k = lightfield.intensity_rows(i, 0, h, w)
         x = x / np.maximum(k, np.float32(1e-6))[..., None]
         clipped += int(np.count_nonzero(x > 1.0))
         total += x.size

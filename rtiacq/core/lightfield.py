@@ -124,13 +124,24 @@ class LightField:
         intensity : ndarray
             (v1 − v0, width) float32.
         """
-        wu = _matrix(np.asarray(self.grid_u, np.float64),
-                     np.arange(u0, u0 + width, dtype=np.float64))
-        wv = _matrix(np.asarray(self.grid_v, np.float64), np.arange(v0, v1, dtype=np.float64))
+        wu, wv = self._row_weights(v0, v1, width, u0)
         d = np.einsum("rg,ghc,wh->rwc", wv, self.directions[frame_index].astype(np.float64), wu,
                       optimize=True)
         k = wv @ self.intensity[frame_index].astype(np.float64) @ wu.T
         return _unit(d).astype(np.float32), k.astype(np.float32)
+
+    def intensity_rows(self, frame_index: int, v0: int, v1: int, width: int, *,
+                       u0: int = 0) -> np.ndarray:
+        """Only the intensity of :meth:`rows`: (v1 − v0, width) float32."""
+        wu, wv = self._row_weights(v0, v1, width, u0)
+        return (wv @ self.intensity[frame_index].astype(np.float64) @ wu.T).astype(np.float32)
+
+    def _row_weights(self, v0: int, v1: int, width: int, u0: int
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        wu = _matrix(np.asarray(self.grid_u, np.float64),
+                     np.arange(u0, u0 + width, dtype=np.float64))
+        wv = _matrix(np.asarray(self.grid_v, np.float64), np.arange(v0, v1, dtype=np.float64))
+        return wu, wv
 
     def is_constant(self, *, atol: float = 1e-6) -> bool:
         """True when every frame has one direction and intensity over the whole grid."""

@@ -21,6 +21,7 @@ from rtiacq.core.framecache import FrameStore
 from rtiacq.core.imagefacts import exposure_s
 from rtiacq.core.imageio import read_image, to_float
 from rtiacq.core.lightfield import LightField, read_lightfield
+from rtiacq.core.stack_corrections import corrections_from_calibration, intensity_applied
 
 DEFAULT_MEMORY_BUDGET_MB = 2048
 
@@ -160,9 +161,7 @@ class MLIC:
         if found.lightfield_path is not None:
             lf = _lightfield_for(read_lightfield(found.lightfield_path), frames,
                                  found.lightfield_path)
-            stack = (found.calibration or {}).get("stack") or {}
-            if stack.get("written") and "intensity" in (stack.get("corrections") or []):
-                # the written frames are already divided by it: nothing left to divide
+            if found.calibration is not None and intensity_applied(found.calibration):
                 lf = LightField(lf.frames, lf.grid_u, lf.grid_v, lf.directions,
                                 np.ones_like(lf.intensity))
         meta = {"source": "folder", "folder": str(found.folder),
@@ -315,11 +314,7 @@ def _corrections(found, root):
     """The dark frame and registration a calibrated folder still asks for (or None)."""
     if found.calibration is None:
         return None
-    from rtiacq.core.imageio import read_float
-    from rtiacq.core.stack_corrections import corrections_from_calibration
-
-    return corrections_from_calibration(found.calibration, Path(root), found.folder,
-                                        read_linear=lambda p: read_float(p, space="linear"))
+    return corrections_from_calibration(found.calibration, Path(root), found.folder)
 
 
 def _unit_rows(directions: np.ndarray | None, n: int) -> np.ndarray | None:

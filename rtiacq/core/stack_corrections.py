@@ -17,8 +17,10 @@ import cv2
 import numpy as np
 
 from rtiacq.core.errors import FormatError, InputError
+from rtiacq.core.imageio import read_float
 
-__all__ = ["FrameCorrections", "corrections_from_calibration", "subtract_dark", "warp_frame"]
+__all__ = ["FrameCorrections", "corrections_from_calibration", "intensity_applied",
+           "subtract_dark", "warp_frame"]
 
 
 def subtract_dark(frame: np.ndarray, dark: np.ndarray, *, exposure_ratio: float = 1.0,
@@ -151,13 +153,20 @@ def _dark_path(doc: dict, root: Path, frames_folder: Path) -> Path | None:
     return None
 
 
-def corrections_from_calibration(doc: dict, root: str | Path, frames_folder: str | Path,
-                                 *, read_linear) -> FrameCorrections | None:
+def intensity_applied(doc: dict) -> bool:
+    """Whether the frames a calibrated folder serves are already divided by its
+    ``intensity`` (a written stack that lists it): then a reader divides by nothing."""
+    stack = doc.get("stack") or {}
+    return bool(stack.get("written")) and "intensity" in (stack.get("corrections") or [])
+
+
+def corrections_from_calibration(doc: dict, root: str | Path,
+                                 frames_folder: str | Path) -> FrameCorrections | None:
     """The corrections a reader must still apply, from a ``calibration.json`` document.
 
-    ``root`` is the calibrated folder, ``frames_folder`` where its frames are read from;
-    ``read_linear(path) -> (H, W, 3) float32`` decodes the dark frame. Returns None when the
-    stack was written (``stack.written``: its frames already have them) or nothing applies.
+    ``root`` is the calibrated folder, ``frames_folder`` where its frames are read from.
+    Returns None when the stack was written (``stack.written``: its frames already have
+    them) or nothing applies.
 
     Raises
     ------
@@ -170,7 +179,7 @@ def corrections_from_calibration(doc: dict, root: str | Path, frames_folder: str
     if (doc.get("stack") or {}).get("written"):
         return None
     dark_path = _dark_path(doc, root, frames_folder)
-    dark = None if dark_path is None else read_linear(dark_path)
+    dark = None if dark_path is None else read_float(dark_path)
     names = [f.get("name") for f in (doc.get("input") or {}).get("frames", [])]
     arr = None
     align = doc.get("alignment") or {}

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rtiacq.core.errors import FormatError, InputError
-from rtiacq.core.imageio import read_float, write_image
+from rtiacq.core.imageio import write_image
 from rtiacq.core.lightfield import LightField, write_lightfield
 from rtiacq.core.lp import write_lp
 from rtiacq.core.mlic import MLIC
@@ -79,22 +79,18 @@ def _doc(names, warps=None, dark=None, written=False):
 
 def test_nothing_to_apply_when_written_or_nothing_measured(tmp_path):
     ident = [[[1, 0, 0], [0, 1, 0]]] * 2
-    assert corrections_from_calibration(_doc(["a", "b"]), tmp_path, tmp_path,
-                                        read_linear=read_float) is None
-    assert corrections_from_calibration(_doc(["a", "b"], ident), tmp_path, tmp_path,
-                                        read_linear=read_float) is None
+    assert corrections_from_calibration(_doc(["a", "b"]), tmp_path, tmp_path) is None
+    assert corrections_from_calibration(_doc(["a", "b"], ident), tmp_path, tmp_path) is None
     shifted = [[[1, 0, 0], [0, 1, 0]], [[1, 0, 2], [0, 1, 0]]]
     assert corrections_from_calibration(_doc(["a", "b"], shifted, written=True), tmp_path,
-                                        tmp_path, read_linear=read_float) is None
+                                        tmp_path) is None
 
 
 def test_bad_warps_and_missing_dark_are_clear_errors(tmp_path):
     with pytest.raises(FormatError, match="alignment.warps must be 2 2x3"):
-        corrections_from_calibration(_doc(["a", "b"], [[[1, 0, 0]]]), tmp_path, tmp_path,
-                                     read_linear=read_float)
+        corrections_from_calibration(_doc(["a", "b"], [[[1, 0, 0]]]), tmp_path, tmp_path)
     with pytest.raises(InputError, match="dark frame dark.png named in calibration.json"):
-        corrections_from_calibration(_doc(["a", "b"], dark="dark.png"), tmp_path, tmp_path,
-                                     read_linear=read_float)
+        corrections_from_calibration(_doc(["a", "b"], dark="dark.png"), tmp_path, tmp_path)
 
 
 def test_mlic_of_a_calibrated_folder_applies_dark_and_registration(tmp_path):
