@@ -115,21 +115,17 @@ def _loo_predictions(stack: np.ndarray, basis: np.ndarray, weights: np.ndarray) 
     k = basis.shape[-1]
     if basis.ndim == 3:  # a basis per pixel (N, P, K): the same fit, pixel by pixel
         g = np.einsum("np,npi,npj->pij", weights, basis, basis, optimize=True)
-        g += 1e-9 * np.eye(k)[None]
+        ginv = np.linalg.inv(g + 1e-9 * np.eye(k)[None])
         h = np.einsum("np,npi->pi", weights * stack, basis, optimize=True)
-        ginv = np.linalg.inv(g)
-        coef = np.einsum("pij,pj->pi", ginv, h)
-        fitted = np.einsum("npi,pi->np", basis, coef)
-        lev = np.einsum("npi,pij,npj->np", basis, ginv, basis, optimize=True) * weights
-        np.clip(lev, 0.0, 0.95, out=lev)
-        return (fitted - lev * stack) / (1.0 - lev)
-    outer = (basis[:, :, None] * basis[:, None, :]).reshape(n, k * k)  # (N, K²)
-    g = (weights.T @ outer).reshape(p, k, k) + 1e-9 * np.eye(k)[None]
-    h = (weights * stack).T @ basis  # (P, K)
-    ginv = np.linalg.inv(g)
-    coef = np.matmul(ginv, h[:, :, None])[:, :, 0]
-    fitted = basis @ coef.T  # (N, P)
-    lev = (outer @ ginv.reshape(p, k * k).T) * weights  # (N, P)
+        fitted = np.einsum("npi,pi->np", basis, np.einsum("pij,pj->pi", ginv, h))
+        lev = np.einsum("npi,pij,npj->np", basis, ginv, basis, optimize=True)
+    else:  # one basis row per frame: the normal matrices through the outer products
+        outer = (basis[:, :, None] * basis[:, None, :]).reshape(n, k * k)  # (N, K²)
+        ginv = np.linalg.inv((weights.T @ outer).reshape(p, k, k) + 1e-9 * np.eye(k)[None])
+        h = (weights * stack).T @ basis  # (P, K)
+        fitted = basis @ np.matmul(ginv, h[:, :, None])[:, :, 0].T  # (N, P)
+        lev = outer @ ginv.reshape(p, k * k).T  # (N, P)
+    lev *= weights
     np.clip(lev, 0.0, 0.95, out=lev)
     return (fitted - lev * stack) / (1.0 - lev)
 
@@ -254,6 +250,7 @@ def refine_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     last = np.zeros(n)
     match = np.zeros(n)
     misfit = np.ones(n)
+    off = np.zeros(n, bool)
     for it in range(iterations):
         stack = np.stack([_aligned(c, s[i], margin, (w, h)) for i, c in enumerate(crops)])
         flat = stack.reshape(n, -1).astype(np.float64)
@@ -324,7 +321,7 @@ def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     d = np.asarray(directions, np.float64)
     b = _lambert_basis(d[:, ::f, ::f][:, :h, :w] if d.ndim == 4 else d)
     small = [cv2.pyrDown(c) for c in crops]
-    keep_mask = None if mask is None else np.asarray(mask, bool)[::2, ::2][:h, :w]
+    keep_mask = None if mask is None else np.asarray(mask, bool)[::f, ::f][:h, :w]
     # the window's origin in each reduced crop; pyrDown's pixel j sits at full-res 2j
     origin = (margin + s) / f
     stack = np.stack([_aligned(c, origin[i], 0, (w, h)) for i, c in enumerate(small)])

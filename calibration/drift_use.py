@@ -272,7 +272,7 @@ def decide_refined(alignment: dict, refined: RefinedDrift, graph_used: np.ndarra
     graph_applied = bool(np.any(before != 0))
     apply = worst > threshold_px
     used = ref.copy() if apply else np.zeros_like(ref)
-    change = float(np.abs(used - before).max()) if before.shape == used.shape else 0.0
+    change = float(np.abs(used - before).max())
     alignment.update(
         graph_drift_px=alignment.get("measured_drift_px"),
         measured_drift_px=ref.round(4).tolist(), applied=bool(apply),

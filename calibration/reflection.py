@@ -147,11 +147,13 @@ def directions_perspective(center_px, radius_px: float, highlights_px, *,
     cu, cv = float(center_px[0]), float(center_px[1])
     radial = np.array([cu - pp[0], cv - pp[1]])
     nr = np.linalg.norm(radial)
-    t = np.array([-radial[1], radial[0]]) / nr if nr > 1e-9 else np.array([1.0, 0.0])
-    a = pixel_rays(cu + radius_px * t[0], cv + radius_px * t[1], pp, f_px)
-    b = pixel_rays(cu - radius_px * t[0], cv - radius_px * t[1], pp, f_px)
-    half = (0.5 * np.arccos(np.clip(float(a @ b), -1.0, 1.0)) if half_angle_rad is None
-            else float(half_angle_rad))
+    if half_angle_rad is None:  # from the rim's ends across the radial direction
+        t = np.array([-radial[1], radial[0]]) / nr if nr > 1e-9 else np.array([1.0, 0.0])
+        a = pixel_rays(cu + radius_px * t[0], cv + radius_px * t[1], pp, f_px)
+        b = pixel_rays(cu - radius_px * t[0], cv - radius_px * t[1], pp, f_px)
+        half = 0.5 * np.arccos(np.clip(float(a @ b), -1.0, 1.0))
+    else:
+        half = float(half_angle_rad)
     wdir = pixel_rays(cu, cv, pp, f_px)
     centre = wdir / np.sin(half)
     hl = np.asarray(highlights_px, dtype=np.float64).reshape(-1, 2)
