@@ -26,7 +26,7 @@ from calibration.near import (
     lp_directions_from_positions,
     near_field,
 )
-from calibration.per_sphere import sphere_directions, sphere_highlights
+from calibration.per_sphere import search_tilt_deg, sphere_directions, sphere_highlights
 from calibration.register import warps_from_shifts
 from calibration.scan import frame_source, scan_frames
 from calibration.silhouette import sphere_cones
@@ -285,12 +285,12 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     # first pass at the graph's raw drifts when they exceed the dead band (good to ~1 px
     # where consistent: the lights from it only seed the refinement below)
     first = graph_raw if graph_raw is not None and alignment["applied"] else shifts
-    all_hl: list[list[Highlight]] = sphere_highlights(scan, spheres, first, opt)
+    f_px, lens_why = camera_focal_px(opt.focal_mm, opt.sensor_width_mm, paths,
+                                     scan.size_px[0])
+    all_hl: list[list[Highlight]] = sphere_highlights(scan, spheres, first, opt, f_px)
     t_hl = tick()
 
     # --- per-sphere directions
-    f_px, lens_why = camera_focal_px(opt.focal_mm, opt.sensor_width_mm, paths,
-                                     scan.size_px[0])
     cones: dict = {}  # rim cones by circle (pinhole camera), fitted once per sphere
     dirs, unc, normals = sphere_directions(spheres, all_hl, first, n, f_px, scan.size_px,
                                            cones=sphere_cones(scan, spheres, f_px, cache=cones))
@@ -306,8 +306,10 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         box = crop_box(s.center_px, s.radius_px, scan.size_px, margin=1.2)
         overlays[s.id] = (scan.crop_stack(box).max(axis=0), (box[0], box[1]))
     n_found = int(np.isfinite(dirs[..., 0]).sum())
+    tilts = "" if f_px is None else "; widened by half the off-axis angle: " + ", ".join(
+        f"{search_tilt_deg(s, opt.max_tilt_deg, f_px, scan.size_px):.1f}°" for s in spheres)
     steps.append(Step("highlights", True, f"{n_found} of {s_count * n} sphere-frame highlights "
-                      f"located (search disc tilt ≤ {opt.max_tilt_deg:g}°)", t_hl + tick()))
+                      f"located (search disc tilt ≤ {opt.max_tilt_deg:g}°{tilts})", t_hl + tick()))
     steps.append(Step("perspective", f_px is not None, lens_why, 0.0))
 
     # --- flags, fusion, model
@@ -341,7 +343,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
             if not opt.spheres and np.abs(shifts).max() > _SMEAR_PX:
                 spheres, _k = refit_registered(scan, spheres, shifts, search=False)
         if np.abs(shifts - first).max() > 0.5:  # the spheres sit elsewhere: search again
-            all_hl = sphere_highlights(scan, spheres, shifts, opt)
+            all_hl = sphere_highlights(scan, spheres, shifts, opt, f_px)
         if refined is not None or np.any(shifts != first):
             dirs, unc, normals = sphere_directions(
                 spheres, all_hl, shifts, n, f_px, scan.size_px,

@@ -14,14 +14,35 @@ from calibration.reflection import (
 )
 from calibration.scan import StackScan
 from calibration.spheres import Sphere
+from rtiacq.core.geometry import image_centre_px
 
 
-def sphere_highlights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray, opt
-                      ) -> list[list[Highlight]]:
+def search_tilt_deg(sphere: Sphere, max_tilt_deg: float, f_px: float | None,
+                    size_px: tuple[int, int]) -> float:
+    """The normal tilt up to which a sphere's highlight is searched.
+
+    ``max_tilt_deg`` is measured from the sphere's own line of sight. Under a pinhole camera
+    that line is ``θ`` off the optical axis, so a light at a given elevation above the base
+    plane mirrors on the far side at up to ``θ/2`` more tilt: the search disc grows by that
+    (a 10° light seen 19° off axis sits at 49.6°, on the rim of a 50° disc, and the disc
+    clipped its highlight by ~1 px).
+    """
+    if f_px is None:
+        return max_tilt_deg
+    cu, cv = image_centre_px(size_px)
+    off_axis = np.degrees(np.arctan2(np.hypot(sphere.center_px[0] - cu,
+                                              sphere.center_px[1] - cv), f_px))
+    return float(min(max_tilt_deg + off_axis / 2.0, 75.0))
+
+
+def sphere_highlights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray, opt,
+                      f_px: float | None = None) -> list[list[Highlight]]:
     """Highlights of every sphere, searched where it sits in each frame (``shifts`` (N, 2),
-    the drift); positions in each frame's own pixels."""
+    the drift) within :func:`search_tilt_deg`; positions in each frame's own pixels."""
     offs = shifts if np.any(shifts) else None
-    return [find_highlights(scan, s, max_tilt_deg=opt.max_tilt_deg, offsets_px=offs)
+    return [find_highlights(scan, s, offsets_px=offs,
+                            max_tilt_deg=search_tilt_deg(s, opt.max_tilt_deg, f_px,
+                                                         scan.size_px))
             for s in spheres]
 
 

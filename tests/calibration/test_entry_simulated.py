@@ -199,15 +199,16 @@ def test_white_auto_finds_the_patches(tmp_path_factory):
         assert abs(best[2] - rw) <= 4 and abs(best[3] - rh) <= 4
 
 
-@pytest.mark.parametrize("focal_mm, mean_deg, max_deg", [(100.0, 0.3, 1.0), (50.0, 0.6, 6.0)])
+@pytest.mark.parametrize("focal_mm, mean_deg, max_deg", [(100.0, 0.3, 1.0), (50.0, 0.3, 1.0), (35.0, 0.3, 1.0)])
 def test_perspective_from_exif(tmp_path_factory, tmp_path, focal_mm, mean_deg, max_deg):
     """Frames whose EXIF gives the focal length and focal-plane resolution get the pinhole
     reflection without any option, each sphere placed by the cone fitted to its rim rays
     (off axis the rim is an ellipse: a circle reads the sphere's direction and size wrong).
     384 px, two 80 px spheres in the corners, 49 directional lights, 36 mm sensor.
-    Measured per sphere, mean / max: 100 mm (20° field): 0.14° / 0.59° (circle: 0.23° /
-    0.80°; orthographic ``--focal 0``: 8.1° / 12.9°); 50 mm (40° field): 0.47° / 5.2°
-    (circle: 5.0° / 14°), the max at 10° lights whose highlight sits on the rim's far side."""
+    Measured per sphere, mean / max: 100 mm (20° field): 0.12° / 0.28° (circle: 0.23° /
+    0.80°; orthographic ``--focal 0``: 8.1° / 12.9°); 50 mm (40° field): 0.13° / 0.32°
+    (circle: 5.0° / 14°; with a search disc not widened off axis 0.47° / 5.2°, the 10°
+    lights' highlights on the far side clipped by ~1 px); 35 mm (54° field): 0.13° / 0.35°."""
     import shutil
 
     from PIL import Image
