@@ -67,6 +67,7 @@ class CalibrationOptions:
     dark_frame: str | None = None
     write_stack: bool = False
     white_frames: str | None = None
+    memory_budget_mb: float | None = None
 
 
 @dataclass(frozen=True)
@@ -206,14 +207,19 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     n = len(names)
     if n < 2:
         raise CalibrationError(f"{n} frame(s): calibration needs a stack of frames")
-    scan = scan_frames(reader, n, encoding=encoding, names=names, progress=progress)
+    budget = None if opt.memory_budget_mb is None else int(opt.memory_budget_mb * 1024**2)
+    scan = scan_frames(reader, n, encoding=encoding, names=names, progress=progress,
+                       memory_budget_bytes=budget)
     _check_white_regions(opt.white_regions, scan.size_px)
     if opt.white_frames:  # a folder that cannot serve fails before the work, not after
         from calibration.white_frames import match_white_frames
 
         match_white_frames(opt.white_frames, names)
     steps.append(Step("decode", True, f"{n} frames {scan.size_px[0]}x{scan.size_px[1]} "
-                      f"{encoding}, one pass; statistics at 1/{scan.scale}", tick()))
+                      f"{encoding}, one pass; statistics at 1/{scan.scale}"
+                      + ("; the full-resolution gray is memory-mapped on a temporary file "
+                         "(over the memory budget)" if isinstance(scan.gray, np.memmap) else ""),
+                      tick()))
 
     # --- alignment: measured in a worker thread while the spheres are found (numpy and
     # OpenCV release the GIL), joined before the highlights are turned into directions

@@ -7,6 +7,12 @@ Each frame is decoded once (by the caller's reader); this module keeps
 * the full-resolution gray frames at native depth (uint8 / uint16, the encoded values), from
   which the sub-pixel steps cut crops around the spheres and convert them to linear light.
 
+The full-resolution gray is the big part (a 24 MP, 105-frame 16-bit stack is 5 GB): when it
+would not fit the memory budget (default half the memory available, at most 4 GiB) it is
+kept in a memory map on a nameless temporary file instead, so crops are read back from the
+page cache as they are cut and the operating system, not the process, decides what stays
+in memory.
+
 Gray is the Rec. 601 weighting of the encoded RGB (``cv2.COLOR_RGB2GRAY``), linearised with
 the stack's curve: close to linear luminance for the near-neutral highlights and rims it is
 used for.
@@ -14,6 +20,8 @@ used for.
 
 from __future__ import annotations
 
+import os
+import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -89,9 +97,57 @@ def reduction_for(size_px: tuple[int, int], *, target_px: int = 1280) -> int:
     return max(1, int(np.ceil(max(size_px) / float(target_px) - 1e-9)))
 
 
+_BUDGET_CAP_BYTES = 4 * 1024**3
+
+
+def default_memory_budget_bytes() -> int:
+    """Half the memory available now (Linux ``MemAvailable``; else half the physical
+    memory), at most 4 GiB."""
+    avail = None
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    avail = int(line.split()[1]) * 1024
+                    break
+    except OSError:
+        pass
+    if avail is None:
+        try:
+            avail = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+        except (ValueError, OSError, AttributeError):
+            avail = 2 * _BUDGET_CAP_BYTES
+    return int(min(avail // 2, _BUDGET_CAP_BYTES))
+
+
+def gray_store(shape: tuple[int, int, int], dtype, *,
+               budget_bytes: int | None = None) -> np.ndarray:
+    """An (N, H, W) array for the full-resolution gray: in memory when it fits
+    ``budget_bytes`` (default :func:`default_memory_budget_bytes`), else a memory map on a
+    nameless temporary file (removed when the array is freed; ``TMPDIR`` chooses the disk)."""
+    need = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    budget = default_memory_budget_bytes() if budget_bytes is None else budget_bytes
+    if need <= budget:
+        return np.empty(shape, dtype=dtype)
+    fh = tempfile.TemporaryFile(prefix="rtiacq-gray-")
+    try:
+        if hasattr(os, "posix_fallocate"):  # room reserved now: a full disk later would
+            os.posix_fallocate(fh.fileno(), 0, need)  # kill the process (SIGBUS)
+        else:
+            fh.truncate(need)
+        return np.memmap(fh, dtype=dtype, mode="r+", shape=shape)
+    except OSError as exc:
+        fh.close()
+        raise InputError(f"the full-resolution stack needs {need / 1e9:.1f} GB and neither "
+                         f"fits the memory budget ({budget / 1e9:.1f} GB) nor the temporary "
+                         f"folder {tempfile.gettempdir()} ({exc.strerror}); set TMPDIR to a "
+                         f"disk with room") from exc
+
+
 def scan_frames(read_native: Callable[[int], np.ndarray], n_frames: int, *, encoding: str,
                 names: list[str] | None = None, target_px: int = 1280,
-                progress: Callable[[int, int, str], None] | None = None) -> StackScan:
+                progress: Callable[[int, int, str], None] | None = None,
+                memory_budget_bytes: int | None = None) -> StackScan:
     """Decode every frame once and keep what calibration needs.
 
     Parameters
@@ -100,6 +156,8 @@ def scan_frames(read_native: Callable[[int], np.ndarray], n_frames: int, *, enco
     n_frames : number of frames.
     encoding : "srgb" or "linear" (pixel encoding of the native values).
     names : frame names, for error messages.
+    memory_budget_bytes : above this the full-resolution gray goes to a memory-mapped
+        temporary file (:func:`gray_store`); default half the memory available, ≤ 4 GiB.
 
     Raises
     ------
@@ -119,7 +177,7 @@ def scan_frames(read_native: Callable[[int], np.ndarray], n_frames: int, *, enco
             size = (w, h)
             scale = reduction_for(size, target_px=target_px)
             full_scale = 255.0 if g.dtype == np.uint8 else 65535.0
-            gray = np.empty((n_frames, h, w), dtype=g.dtype)
+            gray = gray_store((n_frames, h, w), g.dtype, budget_bytes=memory_budget_bytes)
             reduced = np.empty((n_frames, h // scale, w // scale), dtype=np.float32)
         elif (g.shape[1], g.shape[0]) != size or g.dtype != gray.dtype:
             name = names[i] if names else f"frame {i + 1}"

@@ -1,9 +1,11 @@
-"""Timing helpers shared by the benchmarks: wall time, peak RSS, ratio tables."""
+"""Timing helpers shared by the benchmarks: wall time, peak RSS and anonymous memory, ratio
+tables."""
 
 from __future__ import annotations
 
 import resource
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -33,6 +35,50 @@ def peak_rss_mb() -> float:
     """Peak resident set size of this process so far, in MiB."""
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return rss / 1024.0 if sys.platform != "darwin" else rss / 2**20
+
+
+class AnonPeak:
+    """Context manager sampling the process's anonymous resident memory (Linux ``RssAnon``:
+    its own heap, not file pages the kernel may drop) every ``interval_s``; ``peak_mb`` after
+    exit, None where ``/proc`` does not tell."""
+
+    def __init__(self, interval_s: float = 0.05) -> None:
+        self.interval_s = interval_s
+        self.peak_mb: float | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    @staticmethod
+    def _now_mb() -> float | None:
+        try:
+            with open("/proc/self/status") as fh:
+                for line in fh:
+                    if line.startswith("RssAnon:"):
+                        return int(line.split()[1]) / 1024.0
+        except OSError:
+            return None
+        return None
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.interval_s):
+            self._sample()
+
+    def _sample(self) -> None:
+        now = self._now_mb()
+        if now is not None:
+            self.peak_mb = now if self.peak_mb is None else max(self.peak_mb, now)
+
+    def __enter__(self) -> AnonPeak:
+        self._sample()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        self._sample()
 
 
 def print_table(rows: list[dict[str, Any]], columns: list[str]) -> None:

@@ -1,9 +1,11 @@
 """Benchmark: calibration time against decode-only time on the same frames, same run.
 
-``python -m rtiacq.bench calibrate [FOLDER] [--align auto|off]``: by default the 41 frames of
-4608×2592 in ``../shared/data/simplertidome/coin_two_spheres``. Reports the decode-only time
-(``rtiacq.bench.decode.decode_seconds``), the calibration time (its own decoding included,
-outputs written to a temporary folder), their ratio, and the peak RSS of the process.
+``python -m rtiacq.bench calibrate [FOLDER] [--align auto|off] [--memory-budget-mb MB]``: by
+default the 41 frames of 4608×2592 in ``../shared/data/simplertidome/coin_two_spheres``.
+Reports the decode-only time (``rtiacq.bench.decode.decode_seconds``), the calibration time
+(its own decoding included, outputs written to a temporary folder), their ratio, the peak RSS
+of the process and the peak of its anonymous memory during calibration (RSS less the file
+pages: with ``--memory-budget-mb 0`` the full-resolution gray is memory-mapped and leaves it).
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import time
 from pathlib import Path
 
 from rtiacq.bench import shared_data_dir
-from rtiacq.bench._timing import peak_rss_mb, print_table
+from rtiacq.bench._timing import AnonPeak, peak_rss_mb, print_table
 
 
 def _default_folder() -> Path | None:
@@ -29,6 +31,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("folder", nargs="?", help="input folder (default: simplertidome coin)")
     ap.add_argument("--align", default="auto", choices=["auto", "off"])
     ap.add_argument("--repeat", type=int, default=1, help="decode runs; the best is kept")
+    ap.add_argument("--memory-budget-mb", type=float, default=None, metavar="MB",
+                    help="calibration's memory budget for the full-resolution gray (default "
+                    "half the memory available, ≤ 4 GiB); 0 memory-maps it")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--loo", action="store_true",
                     help="also score leave-one-out HSH3 relighting (frames downscaled 4×, 6 "
@@ -46,16 +51,19 @@ def main(argv: list[str] | None = None) -> int:
     found = find_input(folder)
     t_dec = decode_seconds(found.frame_paths, repeat=args.repeat)
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        res = calibrate(folder, CalibrationOptions(align=args.align), out=Path(tmp) / "cal")
-        t_cal = time.perf_counter() - t0
+        opts = CalibrationOptions(align=args.align, memory_budget_mb=args.memory_budget_mb)
+        with AnonPeak() as anon:
+            t0 = time.perf_counter()
+            res = calibrate(folder, opts, out=Path(tmp) / "cal")
+            t_cal = time.perf_counter() - t0
     steps = {s.name: round(s.seconds, 2) for s in res.steps if s.seconds >= 0.01}
     if args.loo:
         _loo(found, res)
     row = {"folder": folder.name, "frames": len(res.frames),
            "size": f"{res.size_px[0]}x{res.size_px[1]}", "spheres": len(res.spheres),
            "decode_s": t_dec, "calibrate_s": t_cal, "ratio": t_cal / t_dec,
-           "peak_rss_mb": peak_rss_mb(), "model": res.model.chosen}
+           "peak_rss_mb": peak_rss_mb(), "peak_anon_mb": anon.peak_mb,
+           "model": res.model.chosen}
     if args.json:
         print(json.dumps({**row, "steps_s": steps}))
     else:

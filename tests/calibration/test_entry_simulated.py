@@ -100,6 +100,18 @@ def test_near_small(small_near, tmp_path):
     assert res.positions is not None
 
 
+def test_over_the_memory_budget_the_same_lights(small_directional):
+    """A stack whose full-resolution gray exceeds the memory budget is memory-mapped on a
+    temporary file and calibrates to the same lights, bit for bit."""
+    kw = dict(align="off")
+    ram = calibrate(small_directional, CalibrationOptions(**kw))
+    disk = calibrate(small_directional, CalibrationOptions(memory_budget_mb=0, **kw))
+    decode = next(s for s in disk.steps if s.name == "decode")
+    assert "memory-mapped" in decode.reason
+    assert "memory-mapped" not in next(s for s in ram.steps if s.name == "decode").reason
+    assert np.array_equal(disk.lights.directions, ram.lights.directions)
+
+
 def test_chrome_spheres_small(tmp_path_factory, tmp_path):
     folder = scene(tmp_path_factory, size_px=(512, 512), lights=25, spheres=2,
                    sphere_diameter_px=150.0, sphere_kind="chrome")

@@ -1,4 +1,4 @@
-"""The registered view of a stack scan: frames seen in frame 1's grid (INTERFACES.md §2)."""
+"""Stack scans: the registered view (INTERFACES.md §2) and the memory budget of the full-resolution gray."""
 
 from __future__ import annotations
 
@@ -54,3 +54,23 @@ def test_zero_shifts_give_the_stack_as_decoded():
     view = registered_view(scan, np.zeros((3, 2)))
     box = (5, 6, 70, 50)
     assert np.array_equal(view.crop_stack(box), scan.crop_stack(box))
+
+
+def test_over_budget_gray_is_memory_mapped_and_identical():
+    h, w = 120, 160
+    native = [np.rint(_textured(h, w, seed=k) * 65535).astype(np.uint16) for k in range(3)]
+    in_memory = scan_frames(lambda i: native[i], 3, encoding="linear")
+    mapped = scan_frames(lambda i: native[i], 3, encoding="linear", memory_budget_bytes=1000)
+    assert not isinstance(in_memory.gray, np.memmap)
+    assert isinstance(mapped.gray, np.memmap)
+    assert np.array_equal(np.asarray(mapped.gray), np.asarray(in_memory.gray))
+    assert np.array_equal(mapped.reduced, in_memory.reduced)
+    box = (10, 20, 90, 100)
+    assert np.array_equal(mapped.crop_linear(2, box), in_memory.crop_linear(2, box))
+
+
+def test_default_budget_is_positive_and_capped():
+    from calibration.scan import default_memory_budget_bytes
+
+    b = default_memory_budget_bytes()
+    assert 0 < b <= 4 * 1024**3
