@@ -127,13 +127,16 @@ _MIN_MATCH = 0.95  # a frame's match with its prediction to count (simulated: â‰
 _MAX_MISFIT = 2.5
 
 
-def _refine_region(scan: StackScan, spheres: list[Sphere], side: int, margin: int
+def _refine_region(scan: StackScan, spheres: list[Sphere], side: int, margin: int,
+                   target_px: tuple[float, float] | None = None
                    ) -> tuple[int, int, int, int, np.ndarray]:
     """(u0, v0, w, h, mask): the working square nearest the frame centre that the spheres
     cover least, and the (h, w) mask of its pixels outside every sphere (1.15 radius + 2 px).
     (Choosing instead the square least often in cast shadow picked textureless background
-    and read up to 1.9 px on a stationary stack.)"""
+    and read up to 1.9 px on a stationary stack.) With ``target_px``, the square nearest
+    that point among those the spheres cover by at most 30 %."""
     w, h = scan.size_px
+    tu, tv = (w / 2, h / 2) if target_px is None else target_px
     side = int(min(side, w - 2 * margin, h - 2 * margin))
     best = None
     for fu in np.linspace(0.0, 1.0, 7):
@@ -146,8 +149,9 @@ def _refine_region(scan: StackScan, spheres: list[Sphere], side: int, margin: in
                 r = 1.15 * float(s.radius_px) + 2.0
                 keep &= (uu - s.center_px[0]) ** 2 + (vv - s.center_px[1]) ** 2 > r * r
             covered = 1.0 - float(keep.mean())
-            dist = np.hypot(u0 + side / 2 - w / 2, v0 + side / 2 - h / 2) / max(w, h)
-            key = (round(covered, 2), dist)
+            dist = np.hypot(u0 + side / 2 - tu, v0 + side / 2 - tv) / max(w, h)
+            key = ((round(covered, 2), dist) if target_px is None
+                   else (covered > 0.3, dist, covered))
             if best is None or key < best[0]:
                 best = (key, (u0, v0, side, side, keep))
     return best[1]
@@ -169,17 +173,28 @@ class RefinedDrift:
         median frame's.
     credible : bool
         Whether the model describes the scene: at least half the lit frames trusted.
+    region_px : (u0, v0, w, h)
+        The working square, frame 1's grid.
+    point_px : (u, v)
+        Where in the square the drift is measured: the centroid of its squared gradients
+        (mean over the frames, spheres masked), the weights of a least-squares shift. It
+        is not the square's centre where the texture lies to one side, and matters where
+        the drift differs across the frame (:mod:`calibration.affine`).
     """
 
     shifts_px: np.ndarray
     match: np.ndarray
     trusted: np.ndarray
     credible: bool
+    region_px: tuple[int, int, int, int] = (0, 0, 0, 0)
+    point_px: tuple[float, float] = (0.0, 0.0)
 
 
 def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
                        lights: np.ndarray, *, lightfield=None, window_px: int | None = None,
-                       iterations: int | None = None) -> RefinedDrift | None:
+                       iterations: int | None = None,
+                       target_px: tuple[float, float] | None = None,
+                       extra_margin_px: float = 0.0) -> RefinedDrift | None:
     """Drifts refined against each frame's leave-one-out Lambertian prediction under the
     calibrated lights (``calibration._drift_model``), starting from ``shifts``; None when
     fewer than 8 frames have a light or the spheres leave no working square.
@@ -190,7 +205,9 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
     0.43 px with one direction, measured in tests/calibration/test_align.py).
 
     The working square (``window_px``, linear light, full resolution) avoids the spheres
-    and masks out what of them remains in it. Frames without a light keep ``shifts``.
+    and masks out what of them remains in it; it lies nearest the frame centre, or nearest
+    ``target_px`` (the local drifts of :mod:`calibration.affine`, which widen the search by
+    ``extra_margin_px`` beyond the start). Frames without a light keep ``shifts``.
     When the model does not describe the scene (median match below ``_MIN_MATCH`` after the
     first iteration, e.g. the metal coin of coin_two_spheres: 0.54) it stops there and the
     result is not credible.
@@ -202,11 +219,11 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
     if lit.sum() < _MIN_LIT_FRAMES or not lit[0]:
         return None
     idx = np.nonzero(lit)[0]
-    m = int(np.ceil(float(np.abs(shifts).max()) if len(shifts) else 0.0)) + 4
+    m = int(np.ceil((float(np.abs(shifts).max()) if len(shifts) else 0.0) + extra_margin_px)) + 4
     large = scan.size_px[0] * scan.size_px[1] > _LARGE_FRAME_PX
     window_px = window_px or (_LARGE_WINDOW_PX if large else _REFINE_WINDOW_PX)
     iterations = iterations or (_LARGE_ITERATIONS if large else _REFINE_ITERATIONS)
-    u0, v0, rw, rh, keep = _refine_region(scan, spheres, window_px, m)
+    u0, v0, rw, rh, keep = _refine_region(scan, spheres, window_px, m, target_px)
     if rw < 32 or keep.mean() < 0.3:
         return None
     box = (u0 - m, v0 - m, u0 + rw + m, v0 + rh + m)
@@ -230,7 +247,25 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
     trusted = np.zeros(len(out), bool)
     trusted[idx] = (match_lit >= _MIN_MATCH) & (misfit <= _MAX_MISFIT * np.median(misfit))
     credible = bool(trusted[idx].mean() >= 0.5)
-    return RefinedDrift(out, match, trusted, credible)
+    point = _gradient_centroid(crops, keep, m, (u0, v0))
+    return RefinedDrift(out, match, trusted, credible, (u0, v0, rw, rh), point)
+
+
+def _gradient_centroid(crops, keep: np.ndarray, margin: int, origin) -> tuple[float, float]:
+    """Centroid (frame 1's px) of the squared gradients of the window (inside the margin,
+    ``keep`` pixels only), averaged over every fourth crop."""
+    h, w = keep.shape
+    energy = np.zeros((h, w))
+    for c in crops[::4]:
+        gv, gu = np.gradient(np.asarray(c, np.float64)[margin:margin + h, margin:margin + w])
+        energy += gu * gu + gv * gv
+    energy *= keep
+    total = float(energy.sum())
+    if total <= 0:
+        return origin[0] + (w - 1) / 2.0, origin[1] + (h - 1) / 2.0
+    vv, uu = np.mgrid[0:h, 0:w]
+    return (origin[0] + float((energy * uu).sum()) / total,
+            origin[1] + float((energy * vv).sum()) / total)
 
 
 def _window_irradiance(lightfield, frames, region) -> np.ndarray:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from calibration.affine_use import affine_stage
 from calibration.corrections import flat_field_step, with_dark_frame
 from calibration.diagnostics import worst_frames
 from calibration.drift_use import decide_refined, drift_report, refine_with_lights, verify_shifts
@@ -334,16 +335,20 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         # refine the drift under the calibrated lights, decide again, map the highlights again
         # (whenever the graph read more than the dead band, confirmed by the rims or not: a
         # drift under ~1.5 px is within the graph's own bias, the refinement decides it)
-        refined = None
-        if graph_over:
+        refined = field = None
+        if graph_over or opt.align == "affine":
             # near lights: the prediction uses each pixel's light (the provisional field)
-            field = None
             if s_count >= 2 and opt.light_model in ("auto", "near") and choose_light_model(
                     dirs, unc, requested=opt.light_model).chosen == "near":
                 field = near_field(spheres, normals, dirs, fused.directions, names,
                                     scan.size_px, opt.grid)[1]
             refined = refine_with_lights(scan, spheres, graph_raw, fused.directions,
                                          lightfield=field)
+            if field is not None and refined is not None and not refined.credible:
+                # the provisional near field rests on the first pass's highlights, placed at
+                # the graph's drifts: where those are far off, so is the field
+                field = None
+                refined = refine_with_lights(scan, spheres, graph_raw, fused.directions)
         if refined is not None:
             shifts = decide_refined(alignment, refined, shifts, opt.drift_threshold_px)
             if not opt.spheres and np.abs(shifts).max() > _SMEAR_PX:
@@ -360,8 +365,24 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         if refined is not None:
             steps[:] = [st for st in steps if st.name != "registration"]
             steps.append(Step("refine_drift", True, alignment["reason"], tick()))
+            moved = None if opt.align == "translation" else affine_stage(
+                scan, spheres, refined, fused.directions, alignment, lightfield=field,
+                asked=opt.align == "affine", refit=not opt.spheres,
+                threshold_px=opt.drift_threshold_px)
+            if moved is not None:  # each sphere searched where the roll/zoom put it
+                spheres, offsets, warps = moved
+                all_hl = sphere_highlights(scan, spheres, offsets, opt, f_px)
+                dirs, unc, normals = sphere_directions(
+                    spheres, all_hl, shifts, n, f_px, scan.size_px, warps=warps,
+                    cones=sphere_cones(scan, spheres, f_px, cache=cones))
+                usable = np.isfinite(dirs[..., 0])
+                fused = fuse_directions(dirs, unc, sphere_ids=[s.id for s in spheres],
+                                        usable=usable)
+            if "affine" in alignment:
+                steps.append(Step("affine", moved is not None, alignment["affine"], tick()))
             steps.append(Step("registration", alignment["applied"],
-                              ("highlights mapped to frame 1 by the refined shifts"
+                              (f"highlights mapped to frame 1 by the "
+                               f"{'affine maps' if moved is not None else 'refined shifts'}"
                                if alignment["applied"] else
                                "not applied: " + alignment["reason"]), 0.0))
     requested = opt.light_model

@@ -37,22 +37,26 @@ def search_tilt_deg(sphere: Sphere, max_tilt_deg: float, f_px: float | None,
 
 def sphere_highlights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray, opt,
                       f_px: float | None = None) -> list[list[Highlight]]:
-    """Highlights of every sphere, searched where it sits in each frame (``shifts`` (N, 2),
-    the drift) within :func:`search_tilt_deg`; positions in each frame's own pixels."""
-    offs = shifts if np.any(shifts) else None
-    return [find_highlights(scan, s, offsets_px=offs,
+    """Highlights of every sphere, searched where it sits in each frame (``shifts``: the
+    drift, (N, 2), or each sphere's own, (S, N, 2)) within :func:`search_tilt_deg`;
+    positions in each frame's own pixels."""
+    shifts = np.asarray(shifts, np.float64)
+    per = shifts if shifts.ndim == 3 else [shifts] * len(spheres)
+    return [find_highlights(scan, s, offsets_px=offs if np.any(offs) else None,
                             max_tilt_deg=search_tilt_deg(s, opt.max_tilt_deg, f_px,
                                                          scan.size_px))
-            for s in spheres]
+            for s, offs in zip(spheres, per, strict=True)]
 
 
 def sphere_directions(spheres: list[Sphere], all_hl: list[list[Highlight]], shifts: np.ndarray,
                       n: int, f_px: float | None, size_px: tuple[int, int], *,
-                      cones=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                      cones=None, warps: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(S, N, 3) directions, (S, N) uncertainties (deg), (S, N, 3) normals from the
-    highlights mapped to frame 1's grid by ``shifts`` (N, 2). With a pinhole camera,
-    ``cones`` (one :class:`calibration.silhouette.SphereCone` or None per sphere) place each
-    sphere by the cone fitted to its rim."""
+    highlights mapped to frame 1's grid by ``shifts`` (N, 2), or by ``warps`` (N, 2, 3,
+    each frame's pixel to frame 1's) when given. With a pinhole camera, ``cones`` (one
+    :class:`calibration.silhouette.SphereCone` or None per sphere) place each sphere by the
+    cone fitted to its rim."""
     s_count = len(spheres)
     dirs = np.full((s_count, n, 3), np.nan)
     unc = np.full((s_count, n), np.inf)
@@ -63,7 +67,11 @@ def sphere_directions(spheres: list[Sphere], all_hl: list[list[Highlight]], shif
         if not ok.any():
             continue
         pos = np.array([h.position_px for h in hl if h.position_px is not None])
-        pos = pos - shifts[ok]
+        if warps is None:
+            pos = pos - shifts[ok]
+        else:
+            w = np.asarray(warps, np.float64)[ok]
+            pos = np.einsum("nij,nj->ni", w[:, :, :2], pos) + w[:, :, 2]
         if f_px is not None:
             cone = cones[k] if cones else None
             dirs[k, ok] = directions_perspective(

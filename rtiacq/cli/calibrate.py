@@ -46,8 +46,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="dark/ambient frame (a path, or a frame's name in DIR), subtracted in "
                    "linear light from every frame")
     p.add_argument("--align", choices=["auto", "off", "translation", "affine"], default="auto",
-                   help="auto: measure the drift and undo the shifts above 0.25 px that the "
-                   "spheres' rims confirm (translation and affine do the same for now); off")
+                   help="auto: measure the drift (refined under the calibrated lights) and "
+                   "register when it exceeds 0.25 px, by translation, or by one similarity "
+                   "per frame (roll, scale, shift, from nine working squares) where the "
+                   "camera rolled or zoomed beyond that; translation: never the similarity; "
+                   "affine: the similarity whenever it can be measured; off")
     p.add_argument("--lp", default=None, help="light file naming the frames (optional)")
     p.add_argument("--write-stack", action="store_true",
                    help="also write the corrected frames to OUT/frames/ (16-bit linear PNG: "

@@ -1,0 +1,150 @@
+"""Affine registration: the similarity fit, the decision, and a stack whose camera rolled."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+from _scenes import angle_deg, scene, truth
+
+from calibration.affine import AffineDrift, affine_decision, fit_similarity, invert_affine
+
+
+def _similarity(theta_deg: float, scale: float, t, centre) -> np.ndarray:
+    th = np.radians(theta_deg)
+    r = scale * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    c = np.asarray(centre, np.float64)
+    return np.column_stack([r, c - r @ c + np.asarray(t, np.float64)])
+
+
+def test_fit_recovers_a_similarity_and_ignores_one_bad_square():
+    m = _similarity(0.12, 1.0015, (2.5, -1.25), (255.5, 255.5))
+    pts = np.array([[100.0, 100.0], [256, 90], [410, 110], [95, 260], [256, 256], [420, 250],
+                    [100, 400], [250, 415], [405, 405]])
+    drifts = pts @ m[:, :2].T + m[:, 2] - pts
+    fit, rms = fit_similarity(pts, drifts)
+    assert np.allclose(fit, m, atol=1e-9) and rms < 1e-9
+    bad = drifts.copy()
+    bad[3] += (0.8, -0.6)  # one square's refinement gone wrong by 1 px
+    fit, _rms = fit_similarity(pts, bad)
+    corners = np.array([[0.0, 0.0], [511, 0], [0, 511], [511, 511]])
+    err = np.linalg.norm(corners @ (fit - m)[:, :2].T + (fit - m)[:, 2], axis=1)
+    assert err.max() < 0.05
+
+
+def test_inverse_maps_back():
+    m = _similarity(-0.3, 0.998, (4.0, 1.0), (100.0, 80.0))
+    back = invert_affine(m)
+    p = np.array([[0.0, 0.0], [300, 200], [17, 250]])
+    q = p @ m[:, :2].T + m[:, 2]
+    assert np.allclose(q @ back[:, :2].T + back[:, 2], p, atol=1e-9)
+
+
+def _drift(excess: float, sigma: float, rms: float, n: int = 20) -> AffineDrift:
+    fwd = np.tile(np.array([[1.0, 0, 0], [0, 1.0, 0]]), (n, 1, 1))
+    return AffineDrift(np.zeros((5, 2)), np.zeros((n, 5, 2)), fwd,
+                       np.r_[np.nan, np.full(n - 1, rms)], np.r_[0.0, np.full(n - 1, excess)],
+                       np.r_[np.inf, np.full(n - 1, sigma)])
+
+
+@pytest.mark.parametrize(("excess", "sigma", "rms", "asked", "applied"), [
+    (1.0, 0.05, 0.03, False, True),  # well beyond the dead band
+    (0.2, 0.05, 0.03, False, False),  # within it
+    (0.4, 0.2, 0.03, False, False),  # beyond it, but not by twice the uncertainty
+    (0.2, 0.05, 0.03, True, True),  # asked: whatever the size
+    (1.0, 0.05, 0.3, True, False),  # the local drifts are not one motion
+])
+def test_decision(excess, sigma, rms, asked, applied):
+    got, why = affine_decision(_drift(excess, sigma, rms), threshold_px=0.25, asked=asked)
+    assert got == applied, why
+    assert affine_decision(None, threshold_px=0.25, asked=True)[0] is False
+
+
+# ------------------------------------------------------------- a stack whose camera rolled
+
+def _rolled(tmp_path_factory, roll_deg: float, name: str):
+    """The 512 px stone scene (49 lights, two 120 px spheres, PNG16) with every frame after
+    the first moved by a random similarity about the frame centre: roll ±``roll_deg``,
+    scale ±0.2 % (none without a roll), shift ±3 px. Returns the folder, the truth and the
+    (N, 2, 3) maps of frame 1's pixels onto each frame's."""
+    import cv2
+
+    sim = scene(tmp_path_factory, size_px=(512, 512), lights="49", spheres=2,
+                sphere_diameter_px=120.0, format="png16")
+    out = tmp_path_factory.mktemp(name)
+    rng = np.random.default_rng(5)
+    maps = []
+    for i, p in enumerate(sorted((sim / "frames").glob("*.png"))):
+        a = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+        th, sc, t = rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-3, 3, 2)
+        m = (_similarity(th * roll_deg, 1 + 0.002 * sc * (roll_deg > 0), t, (255.5, 255.5))
+             if i else _similarity(0.0, 1.0, (0, 0), (0, 0)))
+        maps.append(m)
+        warped = cv2.warpAffine(a.astype(np.float32), m, (512, 512), flags=cv2.INTER_LANCZOS4,
+                                borderMode=cv2.BORDER_REFLECT101)
+        cv2.imwrite(str(out / p.name), np.clip(np.rint(warped), 0, 65535).astype(np.uint16))
+    shutil.copy(sim / "lights.lp", out / "lights.lp")
+    return out, truth(sim), np.array(maps)
+
+
+def _map_error_px(warps, maps, points) -> np.ndarray:
+    """(N,) largest distance over ``points`` between frame 1's point and where the
+    calibration's warp puts the pixel that the true map moved it to."""
+    p = np.asarray(points, np.float64)
+    q = np.einsum("nij,kj->nki", maps[:, :, :2], p) + maps[:, None, :, 2]
+    back = np.einsum("nij,nkj->nki", warps[:, :, :2], q) + warps[:, None, :, 2]
+    return np.linalg.norm(back - p[None], axis=2).max(axis=1)
+
+
+@pytest.mark.slow
+def test_a_rolled_camera_is_registered_by_similarities(tmp_path_factory):
+    """Rolls of ±0.15° move the corners by up to ~1 px against the centre. Measured: maps
+    within 0.24 px mean at the frame corners (translation 0.77 px), lights 0.25° mean
+    (translation 1.46°), spheres refitted on their registered crops within 0.1 px."""
+    from calibration.entry import CalibrationOptions, calibrate
+
+    folder, t, maps = _rolled(tmp_path_factory, 0.15, "rolled")
+    true = np.array([led["direction"] for led in t["lights"]["leds"]])
+    res = calibrate(folder, CalibrationOptions())
+    al = res.alignment
+    assert al["applied"] and al["model"] == "affine", al["reason"]
+    assert next(s for s in res.steps if s.name == "affine").done
+    warps = np.array(al["warps"])
+    corners = [[0, 0], [511, 0], [0, 511], [511, 511]]
+    err = _map_error_px(warps, maps, corners)
+    at_spheres = _map_error_px(warps, maps, [s.center_px for s in res.spheres])
+    light = angle_deg(res.lights.directions, true)
+    only_shift = calibrate(folder, CalibrationOptions(align="translation"))
+    shift_err = _map_error_px(np.array(only_shift.alignment["warps"]), maps, corners)
+    shift_light = angle_deg(only_shift.lights.directions, true)
+    print(f"similarity: corners mean {err.mean():.3f} px (median {np.median(err):.3f}), "
+          f"spheres median {np.median(at_spheres):.3f} px, lights mean {light.mean():.3f}° "
+          f"median {np.median(light):.3f}°; translation: corners mean {shift_err.mean():.3f} "
+          f"px, lights mean {shift_light.mean():.3f}°")
+    assert err.mean() <= 0.3 and np.median(err) <= 0.25
+    assert np.median(at_spheres) <= 0.15
+    assert light.mean() <= 0.35 and np.median(light) <= 0.3
+    assert shift_err.mean() >= 2 * err.mean() and shift_light.mean() >= 2 * light.mean()
+    for s in res.spheres:
+        ts = min(t["spheres"], key=lambda q: np.hypot(q["center_px"][0] - s.center_px[0],
+                                                      q["center_px"][1] - s.center_px[1]))
+        assert np.hypot(s.center_px[0] - ts["center_px"][0],
+                        s.center_px[1] - ts["center_px"][1]) <= 0.15
+
+
+@pytest.mark.slow
+def test_a_shifted_camera_stays_translation(tmp_path_factory):
+    """The same stack with shifts only: the similarity is measured and declined (measured:
+    roll ≤ 0.004°, excess at the corners ≤ 0.05 px). Two 10° frames (5 and 15) keep the
+    graph's ~2 px error, which the refinement does not leave (the translation's weakness
+    on grazing frames, affine or not); the others are within 0.12 px."""
+    from calibration.entry import CalibrationOptions, calibrate
+
+    folder, t, maps = _rolled(tmp_path_factory, 0.0, "shifted")
+    res = calibrate(folder, CalibrationOptions())
+    al = res.alignment
+    assert al["applied"] and al["model"] == "translation", al["reason"]
+    assert "translation kept" in al["affine"]
+    err = _map_error_px(np.array(al["warps"]), maps, [[0, 0], [511, 0], [0, 511], [511, 511]])
+    assert np.median(err) <= 0.05 and np.sort(err)[-3] <= 0.15
