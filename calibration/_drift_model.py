@@ -304,7 +304,12 @@ def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     in the frame's crop by normalised cross-correlation over the whole margin (sub-pixel by
     a parabola through the peak). A frame's start is replaced when the match scores at
     least ``min_score``, at least ``min_gain`` more than at the start, and lies more than
-    ``jump_px`` from it. It all runs on 2× reduced crops (``cv2.pyrDown``, which also
+    ``jump_px`` from it; frames with under 10 % of the window lit are left alone (a 10°
+    frame of the stone relief, 19 % lit, 0.959 at its peak against 0.848 at a start 2.5 px
+    off, kept that error when 20 % was asked). A smaller gain would also move a 10° frame
+    that scores 0.936 against 0.930 at a start 1.7 px off, but it moves frames of the
+    multi-material scene by 2-10 px (0.95 against 0.94 on a stationary stack). It all
+    runs on 2× reduced crops (``cv2.pyrDown``, which also
     stands for a blur; ``erode_px`` is in full-resolution pixels): a quarter of the cost,
     starts within ~0.5 px, which the refinement needs no better.
 
@@ -331,7 +336,7 @@ def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     replaced = 0
     for i in range(1, n):
         keep = lit[i].reshape(h, w).astype(np.float32)
-        if keep.mean() < 0.2:
+        if keep.mean() < 0.1:
             continue
         pred = np.where(keep > 0, pred_all[i].reshape(h, w), 0.0).astype(np.float32)
         score = cv2.matchTemplate(small[i], pred, cv2.TM_CCOEFF_NORMED, mask=keep)

@@ -14,7 +14,10 @@ the frame's corners by more than the dead band plus twice its uncertainty (or wh
 for), and only when the local drifts fit it (a scene that is not one rigid plane does not).
 
 Measured (tests/calibration/test_affine.py, 512 px stone relief, 49 lights, PNG16 frames
-rolled by up to ±0.15°, scaled by ±0.2 %, shifted by ±3 px): see the tests for the figures.
+rolled by up to ±0.15°, scaled by ±0.2 %, shifted by ±3 px): the maps within 0.10 px mean
+at the frame corners (translation alone 0.71 px), 0.06 px median at the spheres, lights
+0.10° mean (0.99°); with shifts only the similarity is measured (roll ≤ 0.004°) and
+declined. It costs eight more refinements (on that stack ~20 s against ~10 s for the rest).
 
 Conventions: drifts as INTERFACES.md §2 (content at ``p`` in frame 1 appears at ``p + d`` in
 frame i); ``forward`` (2×3) maps frame 1's pixel to frame i's, ``warps`` (its inverse) frame

@@ -100,8 +100,9 @@ def _map_error_px(warps, maps, points) -> np.ndarray:
 @pytest.mark.slow
 def test_a_rolled_camera_is_registered_by_similarities(tmp_path_factory):
     """Rolls of ±0.15° move the corners by up to ~1 px against the centre. Measured: maps
-    within 0.24 px mean at the frame corners (translation 0.77 px), lights 0.25° mean
-    (translation 1.46°), spheres refitted on their registered crops within 0.1 px."""
+    within 0.10 px mean at the frame corners (translation alone 0.71 px), 0.06 px median
+    at the spheres, lights 0.10° mean (translation alone 0.99°), spheres refitted on their
+    registered crops within 0.1 px."""
     from calibration.entry import CalibrationOptions, calibrate
 
     folder, t, maps = _rolled(tmp_path_factory, 0.15, "rolled")
@@ -122,9 +123,9 @@ def test_a_rolled_camera_is_registered_by_similarities(tmp_path_factory):
           f"spheres median {np.median(at_spheres):.3f} px, lights mean {light.mean():.3f}° "
           f"median {np.median(light):.3f}°; translation: corners mean {shift_err.mean():.3f} "
           f"px, lights mean {shift_light.mean():.3f}°")
-    assert err.mean() <= 0.3 and np.median(err) <= 0.25
+    assert err.mean() <= 0.2 and np.median(err) <= 0.15
     assert np.median(at_spheres) <= 0.15
-    assert light.mean() <= 0.35 and np.median(light) <= 0.3
+    assert light.mean() <= 0.25 and np.median(light) <= 0.2
     assert shift_err.mean() >= 2 * err.mean() and shift_light.mean() >= 2 * light.mean()
     for s in res.spheres:
         ts = min(t["spheres"], key=lambda q: np.hypot(q["center_px"][0] - s.center_px[0],
@@ -136,9 +137,9 @@ def test_a_rolled_camera_is_registered_by_similarities(tmp_path_factory):
 @pytest.mark.slow
 def test_a_shifted_camera_stays_translation(tmp_path_factory):
     """The same stack with shifts only: the similarity is measured and declined (measured:
-    roll ≤ 0.004°, excess at the corners ≤ 0.05 px). Two 10° frames (5 and 15) keep the
-    graph's ~2 px error, which the refinement does not leave (the translation's weakness
-    on grazing frames, affine or not); the others are within 0.12 px."""
+    roll ≤ 0.004°, excess at the corners ≤ 0.05 px). One 10° frame (15) keeps the graph's
+    2.6 px error, which the refinement does not leave (the translation's weakness on
+    grazing frames, affine or not); the others are within 0.12 px."""
     from calibration.entry import CalibrationOptions, calibrate
 
     folder, t, maps = _rolled(tmp_path_factory, 0.0, "shifted")
@@ -147,4 +148,4 @@ def test_a_shifted_camera_stays_translation(tmp_path_factory):
     assert al["applied"] and al["model"] == "translation", al["reason"]
     assert "translation kept" in al["affine"]
     err = _map_error_px(np.array(al["warps"]), maps, [[0, 0], [511, 0], [0, 511], [511, 511]])
-    assert np.median(err) <= 0.05 and np.sort(err)[-3] <= 0.15
+    assert np.median(err) <= 0.05 and np.sort(err)[-2] <= 0.15
