@@ -14,10 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from calibration.affine_use import affine_stage
 from calibration.corrections import flat_field_step, with_dark_frame
 from calibration.diagnostics import worst_frames
-from calibration.drift_use import decide_refined, drift_report, refine_with_lights, verify_shifts
+from calibration.drift_use import drift_report, verify_shifts
 from calibration.highlights import Highlight
 from calibration.lens import camera_focal_px
 from calibration.lights import FusedLights, ModelChoice, choose_light_model, fuse_directions
@@ -30,6 +29,7 @@ from calibration.near import (
 from calibration.per_sphere import search_tilt_deg, sphere_directions, sphere_highlights
 from calibration.register import warps_from_shifts
 from calibration.scan import frame_source, scan_frames
+from calibration.second_pass import SMEAR_PX, SpherePass, second_pass
 from calibration.silhouette import sphere_cones
 from calibration.spheres import (
     Sphere,
@@ -42,10 +42,6 @@ from calibration.spheres import (
 from calibration.vet import drop_rejected, rejection_summary
 from rtiacq.core.errors import CalibrationError, InputError
 from rtiacq.core.lightfield import LightField
-
-# a drift above this (px) smears the spheres' rims in the stack statistics: they are
-# found again on the stack registered by the measured drift
-_SMEAR_PX = 1.0
 
 
 @dataclass(frozen=True)
@@ -271,7 +267,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
                 alignment.update(applied=False, model=None, warps=None)
             else:
                 alignment["warps"] = warps_from_shifts(shifts).tolist()
-                if not opt.spheres and np.abs(graph_raw).max() > _SMEAR_PX:
+                if not opt.spheres and np.abs(graph_raw).max() > SMEAR_PX:
                     # the drift smears the rims in the stack statistics: find the spheres
                     # again on the stack seen registered by the measured drift
                     spheres, k = refit_registered(scan, spheres, graph_raw)
@@ -319,9 +315,25 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
                       f"located (search disc tilt ≤ {opt.max_tilt_deg:g}°{tilts})", t_hl + tick()))
     steps.append(Step("perspective", f_px is not None, lens_why, 0.0))
 
-    # --- flags, fusion, model
+    # --- fusion; the second pass (drift refined under these lights, affine check)
+    fused = fuse_directions(dirs, unc, sphere_ids=[s.id for s in spheres],
+                            usable=np.isfinite(dirs[..., 0]))
+    if drift_job is not None and graph_raw is not None:
+        def record(name: str, done: bool, reason: str) -> None:
+            if name == "registration":  # replaces the first pass's
+                steps[:] = [st for st in steps if st.name != "registration"]
+            steps.append(Step(name, done, reason, 0.0 if name == "registration" else tick()))
+
+        placed = second_pass(scan, opt, SpherePass(spheres, all_hl, dirs, unc, normals, fused,
+                                                   first),
+                             shifts, alignment=alignment, graph_raw=graph_raw,
+                             graph_over=graph_over, names=names, f_px=f_px, cones=cones,
+                             record=record)
+        spheres, all_hl, fused = placed.spheres, placed.highlights, placed.fused
+        dirs, unc, normals = placed.directions, placed.uncertainty_deg, placed.normals
+
+    # --- flags, model
     flags: list[list[str]] = [[] for _ in range(n)]
-    usable = np.isfinite(dirs[..., 0])
     for k, hl in enumerate(all_hl):
         for h in hl:
             if h.saturated:
@@ -330,61 +342,6 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
                 flags[h.frame].append(f"sphere {spheres[k].id} near the rim")
             if h.in_shadow:
                 flags[h.frame].append(f"sphere {spheres[k].id} in shadow")
-    fused = fuse_directions(dirs, unc, sphere_ids=[s.id for s in spheres], usable=usable)
-    if drift_job is not None and graph_raw is not None:
-        # refine the drift under the calibrated lights, decide again, map the highlights again
-        # (whenever the graph read more than the dead band, confirmed by the rims or not: a
-        # drift under ~1.5 px is within the graph's own bias, the refinement decides it)
-        refined = field = None
-        if graph_over or opt.align == "affine":
-            # near lights: the prediction uses each pixel's light (the provisional field)
-            if s_count >= 2 and opt.light_model in ("auto", "near") and choose_light_model(
-                    dirs, unc, requested=opt.light_model).chosen == "near":
-                field = near_field(spheres, normals, dirs, fused.directions, names,
-                                    scan.size_px, opt.grid)[1]
-            refined = refine_with_lights(scan, spheres, graph_raw, fused.directions,
-                                         lightfield=field)
-            if field is not None and refined is not None and not refined.credible:
-                # the provisional near field rests on the first pass's highlights, placed at
-                # the graph's drifts: where those are far off, so is the field
-                field = None
-                refined = refine_with_lights(scan, spheres, graph_raw, fused.directions)
-        if refined is not None:
-            shifts = decide_refined(alignment, refined, shifts, opt.drift_threshold_px)
-            if not opt.spheres and np.abs(shifts).max() > _SMEAR_PX:
-                spheres, _k = refit_registered(scan, spheres, shifts, search=False)
-        if np.abs(shifts - first).max() > 0.5:  # the spheres sit elsewhere: search again
-            all_hl = sphere_highlights(scan, spheres, shifts, opt, f_px)
-        if refined is not None or np.any(shifts != first):
-            dirs, unc, normals = sphere_directions(
-                spheres, all_hl, shifts, n, f_px, scan.size_px,
-                cones=sphere_cones(scan, spheres, f_px, cache=cones))
-            usable = np.isfinite(dirs[..., 0])
-            fused = fuse_directions(dirs, unc, sphere_ids=[s.id for s in spheres],
-                                    usable=usable)
-        if refined is not None:
-            steps[:] = [st for st in steps if st.name != "registration"]
-            steps.append(Step("refine_drift", True, alignment["reason"], tick()))
-            moved = None if opt.align == "translation" else affine_stage(
-                scan, spheres, refined, fused.directions, alignment, lightfield=field,
-                asked=opt.align == "affine", refit=not opt.spheres,
-                threshold_px=opt.drift_threshold_px)
-            if moved is not None:  # each sphere searched where the roll/zoom put it
-                spheres, offsets, warps = moved
-                all_hl = sphere_highlights(scan, spheres, offsets, opt, f_px)
-                dirs, unc, normals = sphere_directions(
-                    spheres, all_hl, shifts, n, f_px, scan.size_px, warps=warps,
-                    cones=sphere_cones(scan, spheres, f_px, cache=cones))
-                usable = np.isfinite(dirs[..., 0])
-                fused = fuse_directions(dirs, unc, sphere_ids=[s.id for s in spheres],
-                                        usable=usable)
-            if "affine" in alignment:
-                steps.append(Step("affine", moved is not None, alignment["affine"], tick()))
-            steps.append(Step("registration", alignment["applied"],
-                              (f"highlights mapped to frame 1 by the "
-                               f"{'affine maps' if moved is not None else 'refined shifts'}"
-                               if alignment["applied"] else
-                               "not applied: " + alignment["reason"]), 0.0))
     requested = opt.light_model
     if requested in ("near", "affine") and s_count < (2 if requested == "near" else 3):
         raise CalibrationError(f"--light-model {requested} needs at least "

@@ -1,0 +1,116 @@
+"""Calibration's second pass: the drift refined under the lights of the first pass, the
+affine check, and the highlights and directions again where the spheres then sit.
+
+The first pass places each frame's highlights by the graph's drifts (good to ~1 px where
+consistent); its lights are only good enough to predict every frame's shading, which the
+refinement (:func:`calibration.drift_use.refine_with_lights`) matches to measure the drift
+again, sub-pixel, and :func:`calibration.affine_use.affine_stage` in eight more squares.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from calibration.affine_use import affine_stage
+from calibration.drift_use import decide_refined, refine_with_lights
+from calibration.highlights import Highlight
+from calibration.lights import FusedLights, choose_light_model, fuse_directions
+from calibration.near import near_field
+from calibration.per_sphere import sphere_directions, sphere_highlights
+from calibration.scan import StackScan
+from calibration.silhouette import sphere_cones
+from calibration.spheres import Sphere, refit_registered
+
+# a drift above this (px) smears the spheres' rims in the stack statistics: they are
+# found again on the stack registered by the measured drift
+SMEAR_PX = 1.0
+
+
+@dataclass(frozen=True)
+class SpherePass:
+    """The spheres, their highlights and directions at one placement of the frames.
+
+    ``shifts_px`` (N, 2): the drift the highlights were mapped to frame 1 by; ``warps``
+    (N, 2, 3) instead when a similarity per frame was used.
+    """
+
+    spheres: list[Sphere]
+    highlights: list[list[Highlight]]
+    directions: np.ndarray
+    uncertainty_deg: np.ndarray
+    normals: np.ndarray
+    fused: FusedLights
+    shifts_px: np.ndarray
+    warps: np.ndarray | None = None
+
+
+def directions_pass(scan: StackScan, spheres: list[Sphere], highlights, shifts_px, f_px,
+                    cones: dict, *, warps=None) -> SpherePass:
+    """Per-sphere directions of ``highlights`` mapped by ``shifts_px`` (or ``warps``) and
+    their fusion."""
+    n = scan.n_frames
+    dirs, unc, normals = sphere_directions(spheres, highlights, shifts_px, n, f_px,
+                                           scan.size_px, warps=warps,
+                                           cones=sphere_cones(scan, spheres, f_px, cache=cones))
+    fused = fuse_directions(dirs, unc, sphere_ids=[s.id for s in spheres],
+                            usable=np.isfinite(dirs[..., 0]))
+    return SpherePass(spheres, highlights, dirs, unc, normals, fused, shifts_px, warps)
+
+
+def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
+                alignment: dict, graph_raw: np.ndarray, graph_over: bool, names: list[str],
+                f_px: float | None, cones: dict,
+                record: Callable[[str, bool, str], None]) -> SpherePass:
+    """Refine the drift under ``first``'s lights (whenever the graph read more than the
+    dead band, confirmed by the rims or not: a drift under ~1.5 px is within the graph's
+    own bias; or when ``--align affine`` asks), decide again, check for a roll or zoom, and
+    map the highlights again. ``used_px``: the shifts the rims' check left. Updates
+    ``alignment``; ``record(name, done, reason)`` notes the steps taken."""
+    refined = field = None
+    spheres = first.spheres
+    if graph_over or opt.align == "affine":
+        # near lights: the prediction uses each pixel's light (the provisional field)
+        if len(spheres) >= 2 and opt.light_model in ("auto", "near") and choose_light_model(
+                first.directions, first.uncertainty_deg,
+                requested=opt.light_model).chosen == "near":
+            field = near_field(spheres, first.normals, first.directions,
+                               first.fused.directions, names, scan.size_px, opt.grid)[1]
+        refined = refine_with_lights(scan, spheres, graph_raw, first.fused.directions,
+                                     lightfield=field)
+        if field is not None and refined is not None and not refined.credible:
+            # the provisional near field rests on the first pass's highlights, placed at
+            # the graph's drifts: where those are far off, so is the field
+            field = None
+            refined = refine_with_lights(scan, spheres, graph_raw, first.fused.directions)
+    shifts = used_px
+    if refined is not None:
+        shifts = decide_refined(alignment, refined, used_px, opt.drift_threshold_px)
+        if not opt.spheres and np.abs(shifts).max() > SMEAR_PX:
+            spheres, _k = refit_registered(scan, spheres, shifts, search=False)
+    out = first
+    highlights = first.highlights
+    if np.abs(shifts - first.shifts_px).max() > 0.5:  # the spheres sit elsewhere: again
+        highlights = sphere_highlights(scan, spheres, shifts, opt, f_px)
+    if refined is not None or np.any(shifts != first.shifts_px):
+        out = directions_pass(scan, spheres, highlights, shifts, f_px, cones)
+    if refined is None:
+        return replace(out, shifts_px=shifts)
+    record("refine_drift", True, alignment["reason"])
+    moved = None if opt.align == "translation" else affine_stage(
+        scan, out.spheres, refined, out.fused.directions, alignment, lightfield=field,
+        asked=opt.align == "affine", refit=not opt.spheres,
+        threshold_px=opt.drift_threshold_px)
+    if moved is not None:  # each sphere searched where the roll/zoom put it
+        spheres, offsets, warps = moved
+        highlights = sphere_highlights(scan, spheres, offsets, opt, f_px)
+        out = directions_pass(scan, spheres, highlights, shifts, f_px, cones, warps=warps)
+    if "affine" in alignment:
+        record("affine", moved is not None, alignment["affine"])
+    record("registration", alignment["applied"],
+           (f"highlights mapped to frame 1 by the "
+            f"{'affine maps' if moved is not None else 'refined shifts'}"
+            if alignment["applied"] else "not applied: " + alignment["reason"]))
+    return out
