@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from rtiacq.cli._common import Reporter, add_input_options, add_output_options
@@ -107,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
     rep.say(f"  lights: {lit} of {len(res.frames)} frames"
             + (f"; no light for {', '.join(res.no_light)}" if res.no_light else ""))
     rep.say(f"  model: {res.model.chosen} — {res.model.reason}")
+    rep.say(f"  alignment: {_alignment_summary(res.alignment)}")
     if args.write_stack:
         rep.say(f"  corrected frames (16-bit linear PNG) → {out / 'frames'}")
     for st in res.steps:
@@ -123,3 +125,19 @@ def run(args: argparse.Namespace) -> int:
                    "steps": [{"name": st.name, "done": st.done, "reason": st.reason}
                              for st in res.steps]})
     return 0
+
+
+def _alignment_summary(al: dict) -> str:
+    """One line: whether and how the frames were registered, with the largest drift."""
+    drift = al.get("measured_drift_px")
+    if drift is None:
+        return al.get("reason", "off")
+    worst = max((math.hypot(du, dv) for du, dv in drift), default=0.0)
+    if not al.get("applied"):
+        return f"not registered (largest measured drift {worst:.2f} px)"
+    if al.get("model") == "affine":
+        roll = max((abs(r) for r in al.get("roll_deg", [])), default=0.0)
+        zoom = max((abs(k - 1.0) for k in al.get("scale", [])), default=0.0)
+        return (f"registered by one similarity per frame (largest drift {worst:.2f} px, roll "
+                f"up to {roll:.3f}°, scale up to {zoom * 100:.3f} %)")
+    return f"registered by translation (largest drift {worst:.2f} px)"
