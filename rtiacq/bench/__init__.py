@@ -19,6 +19,7 @@ STAGES = {
     "realrti": "realrti",
     "devices": "devices",
     "align": "align",
+    "registration": "registration",
 }
 
 

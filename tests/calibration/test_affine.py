@@ -2,20 +2,13 @@
 
 from __future__ import annotations
 
-import shutil
-
 import numpy as np
 import pytest
 from _scenes import angle_deg, scene, truth
 
 from calibration.affine import AffineDrift, affine_decision, fit_similarity, invert_affine
-
-
-def _similarity(theta_deg: float, scale: float, t, centre) -> np.ndarray:
-    th = np.radians(theta_deg)
-    r = scale * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
-    c = np.asarray(centre, np.float64)
-    return np.column_stack([r, c - r @ c + np.asarray(t, np.float64)])
+from simulators.scene.camera_motion import registration_error_px
+from simulators.scene.camera_motion import similarity as _similarity
 
 
 def test_fit_recovers_a_similarity_and_ignores_one_bad_square():
@@ -68,33 +61,14 @@ def _rolled(tmp_path_factory, roll_deg: float, name: str):
     the first moved by a random similarity about the frame centre: roll ±``roll_deg``,
     scale ±0.2 % (none without a roll), shift ±3 px. Returns the folder, the truth and the
     (N, 2, 3) maps of frame 1's pixels onto each frame's."""
-    import cv2
+    from simulators.scene.camera_motion import move_camera
 
     sim = scene(tmp_path_factory, size_px=(512, 512), lights="49", spheres=2,
                 sphere_diameter_px=120.0, format="png16")
     out = tmp_path_factory.mktemp(name)
-    rng = np.random.default_rng(5)
-    maps = []
-    for i, p in enumerate(sorted((sim / "frames").glob("*.png"))):
-        a = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
-        th, sc, t = rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-3, 3, 2)
-        m = (_similarity(th * roll_deg, 1 + 0.002 * sc * (roll_deg > 0), t, (255.5, 255.5))
-             if i else _similarity(0.0, 1.0, (0, 0), (0, 0)))
-        maps.append(m)
-        warped = cv2.warpAffine(a.astype(np.float32), m, (512, 512), flags=cv2.INTER_LANCZOS4,
-                                borderMode=cv2.BORDER_REFLECT101)
-        cv2.imwrite(str(out / p.name), np.clip(np.rint(warped), 0, 65535).astype(np.uint16))
-    shutil.copy(sim / "lights.lp", out / "lights.lp")
-    return out, truth(sim), np.array(maps)
-
-
-def _map_error_px(warps, maps, points) -> np.ndarray:
-    """(N,) largest distance over ``points`` between frame 1's point and where the
-    calibration's warp puts the pixel that the true map moved it to."""
-    p = np.asarray(points, np.float64)
-    q = np.einsum("nij,kj->nki", maps[:, :, :2], p) + maps[:, None, :, 2]
-    back = np.einsum("nij,nkj->nki", warps[:, :, :2], q) + warps[:, None, :, 2]
-    return np.linalg.norm(back - p[None], axis=2).max(axis=1)
+    maps = move_camera(sim / "frames", out, roll_deg=roll_deg,
+                       scale_pct=0.2 if roll_deg > 0 else 0.0, shift_px=3.0)
+    return out, truth(sim), maps
 
 
 @pytest.mark.slow
@@ -113,11 +87,11 @@ def test_a_rolled_camera_is_registered_by_similarities(tmp_path_factory):
     assert next(s for s in res.steps if s.name == "affine").done
     warps = np.array(al["warps"])
     corners = [[0, 0], [511, 0], [0, 511], [511, 511]]
-    err = _map_error_px(warps, maps, corners)
-    at_spheres = _map_error_px(warps, maps, [s.center_px for s in res.spheres])
+    err = registration_error_px(warps, maps, corners)
+    at_spheres = registration_error_px(warps, maps, [s.center_px for s in res.spheres])
     light = angle_deg(res.lights.directions, true)
     only_shift = calibrate(folder, CalibrationOptions(align="translation"))
-    shift_err = _map_error_px(np.array(only_shift.alignment["warps"]), maps, corners)
+    shift_err = registration_error_px(np.array(only_shift.alignment["warps"]), maps, corners)
     shift_light = angle_deg(only_shift.lights.directions, true)
     print(f"similarity: corners mean {err.mean():.3f} px (median {np.median(err):.3f}), "
           f"spheres median {np.median(at_spheres):.3f} px, lights mean {light.mean():.3f}° "
@@ -147,5 +121,5 @@ def test_a_shifted_camera_stays_translation(tmp_path_factory):
     al = res.alignment
     assert al["applied"] and al["model"] == "translation", al["reason"]
     assert "translation kept" in al["affine"]
-    err = _map_error_px(np.array(al["warps"]), maps, [[0, 0], [511, 0], [0, 511], [511, 511]])
+    err = registration_error_px(np.array(al["warps"]), maps, [[0, 0], [511, 0], [0, 511], [511, 511]])
     assert np.median(err) <= 0.05 and np.sort(err)[-2] <= 0.15
