@@ -210,7 +210,8 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
     ``extra_margin_px`` beyond the start). Frames without a light keep ``shifts``.
     When the model does not describe the scene (median match below ``_MIN_MATCH`` after the
     first iteration, e.g. the metal coin of coin_two_spheres: 0.54) it stops there and the
-    result is not credible.
+    result is not credible. Frames left matching poorly get a second start
+    (:func:`_retry_weak`).
     """
     from calibration._drift_model import refine_with_model, reseed_with_model
 
@@ -240,6 +241,9 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
     ref, _last, match_lit, misfit = refine_with_model(
         crops, start, basis, margin=m, size=(rw, rh), iterations=iterations, mask=keep,
         erode_px=_ERODE_PX, min_median_match=_MIN_MATCH)
+    if np.median(match_lit) >= _MIN_MATCH:
+        ref, match_lit, misfit = _retry_weak(crops, ref, match_lit, misfit, basis, m,
+                                             (rw, rh), keep, iterations)
     out[idx] = ref
     out -= out[0]
     match = np.full(len(out), np.nan)
@@ -249,6 +253,36 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
     credible = bool(trusted[idx].mean() >= 0.5)
     point = _gradient_centroid(crops, keep, m, (u0, v0))
     return RefinedDrift(out, match, trusted, credible, (u0, v0, rw, rh), point)
+
+
+def _retry_weak(crops, ref, match, misfit, basis, margin: int, size, keep, iterations: int):
+    """Frames that match their prediction poorly after the refinement get a second start
+    at the best whole-margin match of their prediction (whatever its gain over where they
+    sit), the refinement runs again, and a frame takes the new drift only where it then
+    matches better. A 10° frame of the stone relief left 2.6 px off by the graph sat in a
+    local minimum (match 0.65); its re-start matched 0.987 and lands within 0.06 px."""
+    from calibration._drift_model import refine_with_model, reseed_with_model
+
+    weak = match < _MIN_MATCH
+    weak[0] = False
+    if not weak.any():
+        return ref, match, misfit
+    cand, _n = reseed_with_model(crops, ref, basis, margin=margin, size=size, mask=keep,
+                                 erode_px=_ERODE_PX, min_gain=0.0)
+    moved = weak & np.any(cand != ref, axis=1)
+    if not moved.any():
+        return ref, match, misfit
+    alt = ref.copy()
+    alt[moved] = cand[moved]
+    ref2, _last, match2, misfit2 = refine_with_model(
+        crops, alt, basis, margin=margin, size=size, iterations=iterations, mask=keep,
+        erode_px=_ERODE_PX, min_median_match=_MIN_MATCH)
+    better = moved & (match2 > match + 0.005)
+    ref, match, misfit = ref.copy(), match.copy(), misfit.copy()
+    ref[better] = ref2[better] - ref2[0] + ref[0]
+    match[better] = match2[better]
+    misfit[better] = misfit2[better]
+    return ref, match, misfit
 
 
 def _gradient_centroid(crops, keep: np.ndarray, margin: int, origin) -> tuple[float, float]:

@@ -111,9 +111,8 @@ def test_a_rolled_camera_is_registered_by_similarities(tmp_path_factory):
 @pytest.mark.slow
 def test_a_shifted_camera_stays_translation(tmp_path_factory):
     """The same stack with shifts only: the similarity is measured and declined (measured:
-    roll ≤ 0.004°, excess at the corners ≤ 0.05 px). One 10° frame (15) keeps the graph's
-    2.6 px error, which the refinement does not leave (the translation's weakness on
-    grazing frames, affine or not); the others are within 0.12 px."""
+    roll ≤ 0.004°, excess at the corners ≤ 0.05 px); every frame within 0.12 px (a 10°
+    frame that the graph left 2.6 px off is re-started where its prediction matches)."""
     from calibration.entry import CalibrationOptions, calibrate
 
     folder, t, maps = _rolled(tmp_path_factory, 0.0, "shifted")
@@ -122,4 +121,4 @@ def test_a_shifted_camera_stays_translation(tmp_path_factory):
     assert al["applied"] and al["model"] == "translation", al["reason"]
     assert "translation kept" in al["affine"]
     err = registration_error_px(np.array(al["warps"]), maps, [[0, 0], [511, 0], [0, 511], [511, 511]])
-    assert np.median(err) <= 0.05 and np.sort(err)[-2] <= 0.15
+    assert np.median(err) <= 0.05 and err.max() <= 0.15
