@@ -28,6 +28,13 @@ from calibration.spheres import Sphere, refit_registered
 # found again on the stack registered by the measured drift
 SMEAR_PX = 1.0
 
+# a refinement under the provisional near field whose median match is below this is tried
+# again with one direction per frame: a wrong field mispredicts everything (the rolled stone
+# of tests/calibration/test_affine.py, whose first pass read near lights: −0.06), while a
+# scene that is not Lambertian still matches about half (the metal coin: 0.54) and another
+# refinement would not help it (0.5 s of the coin's 9 s)
+_WRONG_FIELD_MATCH = 0.3
+
 
 @dataclass(frozen=True)
 class SpherePass:
@@ -80,7 +87,8 @@ def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
                                first.fused.directions, names, scan.size_px, opt.grid)[1]
         refined = refine_with_lights(scan, spheres, graph_raw, first.fused.directions,
                                      lightfield=field)
-        if field is not None and refined is not None and not refined.credible:
+        if (field is not None and refined is not None and not refined.credible
+                and float(np.nanmedian(refined.match)) < _WRONG_FIELD_MATCH):
             # the provisional near field rests on the first pass's highlights, placed at
             # the graph's drifts: where those are far off, so is the field
             field = None
