@@ -143,17 +143,13 @@ def _spread_px(points: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum(c * c, axis=1))))
 
 
-def _targets(size_px: tuple[int, int]) -> list[tuple[float, float] | None]:
-    """The central square (None: as the translation's refinement chooses it) and eight
-    around it, toward the corners and the edges' middles (each square is the nearest to
-    its target that the spheres cover by at most 30 %; two targets may share one)."""
+def _targets(size_px: tuple[int, int]) -> list[tuple[float, float]]:
+    """The eight points around the central square that the others are sought nearest to:
+    the corners and the edges' middles (each square is the nearest to its target that the
+    spheres cover by at most 30 %; two targets may share one)."""
     w, h = size_px
-    out: list[tuple[float, float] | None] = [None]
-    for fv in (0.0, 0.5, 1.0):
-        for fu in (0.0, 0.5, 1.0):
-            if (fu, fv) != (0.5, 0.5):
-                out.append((fu * (w - 1), fv * (h - 1)))
-    return out
+    return [(fu * (w - 1), fv * (h - 1)) for fv in (0.0, 0.5, 1.0) for fu in (0.0, 0.5, 1.0)
+            if (fu, fv) != (0.5, 0.5)]
 
 
 def measure_affine(scan: StackScan, spheres: list[Sphere], start_px: np.ndarray,
@@ -173,17 +169,17 @@ def measure_affine(scan: StackScan, spheres: list[Sphere], start_px: np.ndarray,
     n = len(start)
     large = w * h > _LARGE_FRAME_PX
     window = int(min(_LARGE_WINDOW_PX if large else _REFINE_WINDOW_PX, min(w, h) // 3))
+
     def square(target):
         reach = np.hypot(target[0] - w / 2, target[1] - h / 2)
         return refine_with_lights(scan, spheres, start, lights, lightfield=lightfield,
                                   window_px=window, target_px=target,
                                   extra_margin_px=0.01 * reach + 2.0)
 
-    targets = _targets(scan.size_px)
     if centre is None:
         centre = refine_with_lights(scan, spheres, start, lights, lightfield=lightfield,
                                     window_px=window)
-    found = [centre, *(square(t) for t in targets[1:])]
+    found = [centre, *(square(t) for t in _targets(scan.size_px))]
     points, local, regions = [], [], set()
     for ref in found:
         if ref is None or not ref.credible or ref.region_px in regions:

@@ -279,7 +279,7 @@ def _retry_weak(crops, ref, match, misfit, basis, margin: int, size, keep, itera
         erode_px=_ERODE_PX, min_median_match=_MIN_MATCH)
     better = moved & (match2 > match + 0.005)
     ref, match, misfit = ref.copy(), match.copy(), misfit.copy()
-    ref[better] = ref2[better] - ref2[0] + ref[0]
+    ref[better] = ref2[better]  # both relative to frame 1
     match[better] = match2[better]
     misfit[better] = misfit2[better]
     return ref, match, misfit

@@ -320,9 +320,9 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
                             usable=np.isfinite(dirs[..., 0]))
     if drift_job is not None and graph_raw is not None:
         def record(name: str, done: bool, reason: str) -> None:
-            if name == "registration":  # replaces the first pass's
-                steps[:] = [st for st in steps if st.name != "registration"]
-            steps.append(Step(name, done, reason, 0.0 if name == "registration" else tick()))
+            # a step taken again (registration) replaces the first pass's
+            steps[:] = [st for st in steps if st.name != name]
+            steps.append(Step(name, done, reason, tick()))
 
         placed = second_pass(scan, opt, SpherePass(spheres, all_hl, dirs, unc, normals, fused,
                                                    first),

@@ -10,7 +10,7 @@ again, sub-pixel, and :func:`calibration.affine_use.affine_stage` in eight more 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -38,11 +38,9 @@ _WRONG_FIELD_MATCH = 0.3
 
 @dataclass(frozen=True)
 class SpherePass:
-    """The spheres, their highlights and directions at one placement of the frames.
-
-    ``shifts_px`` (N, 2): the drift the highlights were mapped to frame 1 by; ``warps``
-    (N, 2, 3) instead when a similarity per frame was used.
-    """
+    """The spheres, their highlights and directions at one placement of the frames;
+    ``shifts_px`` (N, 2): the drift the highlights were searched at (a similarity per frame
+    maps them instead when the second pass registers one)."""
 
     spheres: list[Sphere]
     highlights: list[list[Highlight]]
@@ -51,7 +49,6 @@ class SpherePass:
     normals: np.ndarray
     fused: FusedLights
     shifts_px: np.ndarray
-    warps: np.ndarray | None = None
 
 
 def directions_pass(scan: StackScan, spheres: list[Sphere], highlights, shifts_px, f_px,
@@ -64,7 +61,7 @@ def directions_pass(scan: StackScan, spheres: list[Sphere], highlights, shifts_p
                                            cones=sphere_cones(scan, spheres, f_px, cache=cones))
     fused = fuse_directions(dirs, unc, sphere_ids=[s.id for s in spheres],
                             usable=np.isfinite(dirs[..., 0]))
-    return SpherePass(spheres, highlights, dirs, unc, normals, fused, shifts_px, warps)
+    return SpherePass(spheres, highlights, dirs, unc, normals, fused, shifts_px)
 
 
 def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
@@ -105,7 +102,7 @@ def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
     if refined is not None or np.any(shifts != first.shifts_px):
         out = directions_pass(scan, spheres, highlights, shifts, f_px, cones)
     if refined is None:
-        return replace(out, shifts_px=shifts)
+        return out
     record("refine_drift", True, alignment["reason"])
     moved = None if opt.align == "translation" else affine_stage(
         scan, out.spheres, refined, out.fused.directions, alignment, lightfield=field,

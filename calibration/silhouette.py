@@ -17,7 +17,7 @@ from scipy.optimize import least_squares
 from calibration.circle import radial_edge_points
 from calibration.reflection import pixel_rays
 from calibration.scan import StackScan
-from calibration.spheres import Sphere, crop_box, rim_images
+from calibration.spheres import Sphere, crop_box, prefer_silhouette, rim_images
 from rtiacq.core.geometry import image_centre_px
 
 
@@ -68,13 +68,7 @@ def sphere_cone(scan: StackScan, sphere: Sphere, f_px: float, *,
         cones.append(None if len(pts) < n_rays // 2 else fit_cone(
             pts + np.array([box[0], box[1]], np.float64), scan.size_px, f_px,
             sphere.center_px, sphere.radius_px))
-    on_max, on_silhouette = cones
-    # as the circle fit chooses (spheres.refine_sphere): the silhouette image, unless the
-    # max's rim is markedly more regular
-    if on_silhouette is None or (on_max is not None
-                                 and on_silhouette.rms_px > 1.5 * on_max.rms_px):
-        return on_max
-    return on_silhouette
+    return prefer_silhouette(*cones)  # as the circle fit chooses
 
 
 def sphere_cones(scan: StackScan, spheres: list[Sphere], f_px: float | None, *,

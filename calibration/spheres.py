@@ -274,6 +274,16 @@ def rim_images(scan: StackScan, box, center_px, radius_px: float, *,
     return [mx, med], [clipped, None]
 
 
+def prefer_silhouette(on_max, on_silhouette):
+    """Of two rim fits (anything with ``rms_px``, or None) on the images of
+    :func:`rim_images`: the silhouette's, which shows the rim without the reflections of
+    grazing lights, unless the max's rim is markedly (1.5×) more regular."""
+    if on_silhouette is None or (on_max is not None
+                                 and on_silhouette.rms_px > 1.5 * on_max.rms_px):
+        return on_max
+    return on_silhouette
+
+
 def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: int = 1,
                   kind: str = "black", source: str = "auto", n_rays: int = 360,
                   min_median_contrast: float = 3.0) -> Sphere:
@@ -298,15 +308,9 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
                                                 step_px=0.25, exclude=excl)
             ok = len(pts) >= max(8, n_rays // 2)
             fits.append(fit_circle(pts, huber_px=0.5) if ok else None)
-        fit_max, fit_med = fits
-        if fit_max is None and fit_med is None:
+        if fits[0] is None and fits[1] is None:
             break
-        # the median image shows the silhouette without the rim reflections of grazing
-        # lights; the max image wins when its rim is markedly more circular
-        if fit_med is None or (fit_max is not None and fit_med.rms_px > 1.5 * fit_max.rms_px):
-            best = fit_max
-        else:
-            best = fit_med
+        best = prefer_silhouette(*fits)
         c = np.array(best.center_px)
         r = best.radius_px
     if best is None:

@@ -52,6 +52,11 @@ def match_white_frames(folder: str | os.PathLike, names: list[str]) -> tuple[lis
     return images, "order"
 
 
+def _blur(a: np.ndarray, sigma_px: float) -> np.ndarray:
+    """Gaussian with zeros beyond the border (the moments then say how much weight is in)."""
+    return cv2.GaussianBlur(a, (0, 0), sigma_px, borderType=cv2.BORDER_CONSTANT)
+
+
 @lru_cache(maxsize=4)
 def _local_linear_weights(shape: tuple[int, int], sigma_px: float
                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -60,12 +65,8 @@ def _local_linear_weights(shape: tuple[int, int], sigma_px: float
     ``(1, u − u_p, v − v_p)``. They depend on the frame size only: computed once per size."""
     h, w = shape
     vv, uu = np.mgrid[0:h, 0:w].astype(np.float64)
-
-    def g(a):
-        return cv2.GaussianBlur(a, (0, 0), sigma_px, borderType=cv2.BORDER_CONSTANT)
-
-    s0, su, sv = g(np.ones_like(uu)), g(uu), g(vv)
-    suu, suv, svv = g(uu * uu), g(uu * vv), g(vv * vv)
+    s0, su, sv = (_blur(a, sigma_px) for a in (np.ones_like(uu), uu, vv))
+    suu, suv, svv = (_blur(a, sigma_px) for a in (uu * uu, uu * vv, vv * vv))
     # moments about each pixel (q − p) instead of about the origin
     m_u, m_v = su - uu * s0, sv - vv * s0
     m_uu = suu - 2 * uu * su + uu * uu * s0
@@ -85,12 +86,8 @@ def _local_linear_smooth(img: np.ndarray, sigma_px: float) -> np.ndarray:
     edges flattens the vignetting fall-off into a ~2 % overestimate at the frame edge)."""
     f = np.asarray(img, np.float64)
     uu, vv, row = _local_linear_weights(f.shape, float(sigma_px))
-
-    def g(a):
-        return cv2.GaussianBlur(a, (0, 0), sigma_px, borderType=cv2.BORDER_CONSTANT)
-
-    f0 = g(f)
-    r_u, r_v = g(uu * f) - uu * f0, g(vv * f) - vv * f0
+    f0 = _blur(f, sigma_px)
+    r_u, r_v = _blur(uu * f, sigma_px) - uu * f0, _blur(vv * f, sigma_px) - vv * f0
     return row[..., 0] * f0 + row[..., 1] * r_u + row[..., 2] * r_v
 
 

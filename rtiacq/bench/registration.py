@@ -28,6 +28,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     from calibration.entry import CalibrationOptions, calibrate
     from rtiacq.bench.decode import decode_seconds
+    from rtiacq.core.geometry import angle_between_deg
     from rtiacq.core.inputs import find_input
     from simulators.scene import SceneConfig, simulate
     from simulators.scene.camera_motion import move_camera, registration_error_px
@@ -35,7 +36,8 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         sim = Path(tmp) / "sim"
         truth = simulate(SceneConfig(size_px=(args.size, args.size), lights="49", spheres=2,
-                                     sphere_diameter_px=args.size / 4.27, format="png16"), sim)
+                                     sphere_diameter_px=args.size * 120 / 512,
+                                     format="png16"), sim)
         shots = Path(tmp) / "rolled"
         maps = move_camera(sim / "frames", shots, roll_deg=args.roll,
                            scale_pct=0.2 if args.roll > 0 else 0.0, shift_px=3.0)
@@ -50,9 +52,7 @@ def main(argv: list[str] | None = None) -> int:
             sec = time.perf_counter() - t0
             warps = np.array(res.alignment["warps"] or np.tile(np.eye(2, 3), (len(maps), 1, 1)))
             err = registration_error_px(warps, maps, corners)
-            dirs = np.asarray(res.lights.directions, np.float64)
-            cos = np.sum(dirs * true, axis=1) / np.linalg.norm(dirs, axis=1)
-            light = np.degrees(np.arccos(np.clip(cos, -1, 1)))
+            light = angle_between_deg(res.lights.directions, true)
             rows.append({"align": align, "model": res.alignment["model"], "seconds": sec,
                          "ratio": sec / t_dec, "corner_mean_px": float(err.mean()),
                          "corner_max_px": float(err.max()), "light_mean_deg": float(light.mean()),
@@ -61,4 +61,3 @@ def main(argv: list[str] | None = None) -> int:
           f"decode {t_dec:.2f} s")
     print_table(rows, list(rows[0]))
     return 0
-

@@ -62,4 +62,3 @@ def registration_error_px(warps: np.ndarray, maps: np.ndarray, points_px) -> np.
     q = np.einsum("nij,kj->nki", maps[:, :, :2], p) + maps[:, None, :, 2]
     back = np.einsum("nij,nkj->nki", warps[:, :, :2], q) + warps[:, None, :, 2]
     return np.linalg.norm(back - p[None], axis=2).max(axis=1)
-
