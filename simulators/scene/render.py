@@ -257,8 +257,9 @@ def _composite_spheres(scene: Scene, i: int, img: np.ndarray, lit: np.ndarray) -
         u0, v0, u1, v1 = s.box
         body = spheres.shade_body(s, scene.leds, i, cfg.ambient)
         if plane is not None:
+            eye = None if scene.pinhole is None else scene.pinhole.origin
             body += spheres.reflect_plane(s, plane, size_px=scene.size_px,
-                                          mm_per_px=cfg.mm_per_px)
+                                          mm_per_px=cfg.mm_per_px, eye_mm=eye)
         cov = s.coverage
         if cfg.psf_px > 0:
             body = cv2.GaussianBlur(body, (0, 0), cfg.psf_px, borderType=cv2.BORDER_CONSTANT)

@@ -286,14 +286,16 @@ def shade_body(sph: SphereGeom, leds: Leds, i: int, ambient: float) -> np.ndarra
 
 
 def reflect_plane(sph: SphereGeom, plane: np.ndarray, *, size_px: tuple[int, int],
-                  mm_per_px: float) -> np.ndarray:
-    """The base plane mirrored by the sphere (orthographic view), premultiplied by coverage.
+                  mm_per_px: float, eye_mm: np.ndarray | None = None) -> np.ndarray:
+    """The base plane mirrored by the sphere, premultiplied by coverage.
 
-    A view ray reflected at normal n leaves along ``r = 2 n_z n − v``; where it points down
-    (n_z < 1/√2, the outer ring) it meets the plane z = 0, whose radiance is read from
-    ``plane`` (the frame before the spheres are painted, bilinear, edges replicated), and
-    weighted by Schlick's Fresnel term, which tends to 1 at the rim. Rays that point up see
-    the dark dome (the LEDs are the highlights, rendered apart).
+    A view ray reflected at normal n leaves along ``r = 2 (n·v) n − v`` (``v`` the unit
+    vector to the camera: ``(0, 0, 1)`` for the orthographic view, towards ``eye_mm`` for a
+    pinhole); where it points down it meets the plane z = 0, whose radiance is read from
+    ``plane`` (the frame before the spheres are painted, bilinear, edges replicated; a point
+    of z = 0 has the same pixel in both cameras), and weighted by Schlick's Fresnel term of
+    ``n·v``, which tends to 1 at the silhouette. Rays that point up see the dark dome (the
+    LEDs are the highlights, rendered apart).
 
     Returns
     -------
@@ -302,14 +304,19 @@ def reflect_plane(sph: SphereGeom, plane: np.ndarray, *, size_px: tuple[int, int
     n = sph.normals.astype(np.float64)
     length = np.linalg.norm(n, axis=-1, keepdims=True)
     n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
-    nz = n[..., 2]
-    down = ((2.0 * nz * nz - 1.0) < -1e-6) & (length[..., 0] > 0)
+    if eye_mm is None:
+        v = np.zeros_like(n)
+        v[..., 2] = 1.0
+    else:
+        v = np.asarray(eye_mm, np.float64) - sph.points_mm.astype(np.float64)
+        v /= np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+    ndv = np.clip(np.einsum("...k,...k->...", n, v), 0.0, 1.0)
+    refl = 2.0 * ndv[..., None] * n - v
+    down = (refl[..., 2] < -1e-6) & (length[..., 0] > 0)
     out = np.zeros(n.shape[:2] + (3,), np.float32)
     if not down.any():
         return out
-    nd = n[down]
-    r = 2.0 * nd[:, 2:3] * nd
-    r[:, 2] -= 1.0
+    r = refl[down]
     p = sph.points_mm[down].astype(np.float64)
     t = -p[:, 2] / r[:, 2]
     hx, hy = p[:, 0] + t * r[:, 0], p[:, 1] + t * r[:, 1]
@@ -317,6 +324,6 @@ def reflect_plane(sph: SphereGeom, plane: np.ndarray, *, size_px: tuple[int, int
     rad = np.stack([cv2.remap(plane[..., c], hu.astype(np.float32)[:, None],
                               hv.astype(np.float32)[:, None], cv2.INTER_LINEAR,
                               borderMode=cv2.BORDER_REPLICATE)[:, 0] for c in range(3)], -1)
-    f = _schlick(sph.material.f0_rgb, nd[:, 2])
+    f = _schlick(sph.material.f0_rgb, ndv[down])
     out[down] = (f * rad).astype(np.float32)
     return out * sph.coverage[..., None]

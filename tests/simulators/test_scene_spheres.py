@@ -173,3 +173,34 @@ def test_sphere_reflections_off_leave_the_frame_unchanged():
     outside = np.ones(diff.shape, bool)
     outside[v0:v1, u0:u1] = False
     assert diff[outside].max() == 0   # nothing changes away from the sphere
+
+
+def test_sphere_reflections_under_a_pinhole_follow_the_view_ray():
+    """With a pinhole camera the Fresnel weight and the reflected ray use each pixel's own
+    view vector: the sphere mirrors almost all of the plane along its silhouette (n·v → 0),
+    on the side toward the image centre as on the far side, where n_z alone would not say."""
+    from simulators.scene.spheres import _schlick, reflect_plane
+
+    cfg = SceneConfig(size_px=(320, 320), spheres=1, sphere_diameter_px=100, noise=False,
+                      sphere_reflections=True, focal_mm=35.0)
+    scene = build_scene(cfg)
+    s = scene.spheres[0]
+    eye = scene.pinhole.origin
+    plane = np.full((320, 320, 3), 0.3, np.float32)
+    got = reflect_plane(s, plane, size_px=scene.size_px, mm_per_px=cfg.mm_per_px, eye_mm=eye)
+    n = s.normals.astype(np.float64)
+    n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+    v = eye - s.points_mm.astype(np.float64)
+    v /= np.linalg.norm(v, axis=-1, keepdims=True)
+    ndv = np.sum(n * v, axis=-1)
+    r_z = 2 * ndv * n[..., 2] - v[..., 2]
+    full = s.coverage >= 0.999
+    down = full & (r_z < -1e-3)
+    want = _schlick(s.material.f0_rgb, ndv[down]) * 0.3
+    assert np.allclose(got[down], want, rtol=1e-4, atol=1e-7)
+    assert np.all(got[full & (r_z > 1e-3)] == 0)
+    rim = full & (ndv < 0.15)
+    assert rim.any() and got[rim].min() >= 0.3 * 0.45
+    # the orthographic formula differs here: the camera is close and the sphere off axis
+    ortho = reflect_plane(s, plane, size_px=scene.size_px, mm_per_px=cfg.mm_per_px)
+    assert np.abs(ortho[rim] - got[rim]).max() > 0.05
