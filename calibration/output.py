@@ -61,7 +61,7 @@ def calibration_document(res: CalibrationResult, out_dir: Path, *, input_folder:
               for n, p in zip(res.frames, res.frame_paths, strict=True)]
     spheres = [{"id": s.id, "center_px": [round(s.center_px[0], 4), round(s.center_px[1], 4)],
                 "radius_px": round(s.radius_px, 4), "kind": s.kind,
-                "fit_rms_px": _num(s.fit_rms_px), "source": s.source}
+                "fit_rms_px": _num(s.fit_rms_px), "source": s.source, "rim": s.rim}
                for s in res.spheres]
     highlights = []
     for k, hl in enumerate(res.highlights):

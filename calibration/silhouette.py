@@ -16,6 +16,7 @@ from scipy.optimize import least_squares
 
 from calibration.circle import radial_edge_points
 from calibration.reflection import pixel_rays
+from calibration.rim_profile import fresnel_edge_points
 from calibration.scan import StackScan
 from calibration.spheres import Sphere, crop_box, prefer_silhouette, rim_images
 from rtiacq.core.geometry import image_centre_px
@@ -60,14 +61,24 @@ def sphere_cone(scan: StackScan, sphere: Sphere, f_px: float, *,
     search = min(0.3, 0.05 + 1.5 * (np.hypot(1.0, off / f_px) - 1.0))
     box = crop_box(sphere.center_px, sphere.radius_px, scan.size_px)
     c = (sphere.center_px[0] - box[0], sphere.center_px[1] - box[1])
+    images, excludes = rim_images(scan, box, sphere.center_px, sphere.radius_px)
+    if sphere.rim == "fresnel":     # the silhouette's ramp, as the circle was fitted
+        images, excludes = images[1:], excludes[1:]
     cones = []
-    for img, excl in zip(*rim_images(scan, box, sphere.center_px, sphere.radius_px),
-                         strict=True):
+    for img, excl in zip(images, excludes, strict=True):
         pts, _strength = radial_edge_points(img, c, sphere.radius_px, n_rays=n_rays,
                                             search=search, exclude=excl)
+        if sphere.rim == "fresnel" and len(pts):  # each ray's ramp, near its steepest edge
+            d = pts - np.asarray(c)
+            pts, _sigma = fresnel_edge_points(img, c, sphere.radius_px,
+                                              angles_rad=np.arctan2(d[:, 1], d[:, 0]),
+                                              ray_radii_px=np.hypot(d[:, 0], d[:, 1]),
+                                              exclude=excl)
         cones.append(None if len(pts) < n_rays // 2 else fit_cone(
             pts + np.array([box[0], box[1]], np.float64), scan.size_px, f_px,
             sphere.center_px, sphere.radius_px))
+    if len(cones) == 1:
+        return cones[0]
     return prefer_silhouette(*cones)  # as the circle fit chooses
 
 

@@ -104,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
             f"→ {out}")
     for s in res.spheres:
         rep.say(f"  sphere {s.id}: centre ({s.center_px[0]:.2f}, {s.center_px[1]:.2f}) px, "
-                f"radius {s.radius_px:.2f} px, rim fit RMS {s.fit_rms_px:.2f} px ({s.source})")
+                f"radius {s.radius_px:.2f} px, rim fit RMS {s.fit_rms_px:.2f} px ({s.source}"
+                f"{', Fresnel-ramp rim' if s.rim == 'fresnel' else ''})")
     rep.say(f"  lights: {lit} of {len(res.frames)} frames"
             + (f"; no light for {', '.join(res.no_light)}" if res.no_light else ""))
     rep.say(f"  model: {res.model.chosen} — {res.model.reason}")

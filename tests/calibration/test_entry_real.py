@@ -52,7 +52,7 @@ def test_marble_half_size_fast(shared_data):
 # Relight measured every highlight against one fixed circle (no drift correction) with the
 # orthographic camera (the project's lens has no focal length): compared like with like. By
 # default rtiacq follows the marble's drift and takes the lens from EXIF (50 mm on a 23.0 mm
-# sensor: the pinhole camera moves the marble's lights 0.2° further from Relight's, 1.57°).
+# sensor: the pinhole camera moves the marble's lights 0.44° further from Relight's, 1.60°).
 _AS_RELIGHT = dict(align="off", focal_mm=0)
 
 
@@ -101,22 +101,24 @@ def test_marble_automatic_agreement_and_report(marble, tmp_path):
     doc = json.loads((tmp_path / "cal" / "calibration.json").read_text())
     worst = doc["least_certain_frames"]
     assert worst and all(w["why"] for w in worst)
-    # measured 1.36°: the automatic rim fit sits ~4 px from Relight's 3-click circle
+    # measured 1.16°: the automatic rim fit sits ~3.7 px from Relight's 3-click circle
     assert mean <= 1.5
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="target 1.0°, measured 1.36° (max 2.49°); with "
+@pytest.mark.xfail(strict=False, reason="target 1.0°, measured 1.16° (max 2.16°); with "
                    "the .relight circle our highlights give 0.30° (they lie 0.11 px median "
-                   "from Relight's), so the gap is the circle, (1248.4, 868.2) r 320.9 against "
-                   "Relight's (1251.8, 870.8) r 325.3 from 3 clicks. The glass marble's rim is "
-                   "a Fresnel ramp ~12-16 px wide against the bright paper (it mirrors the "
-                   "background at grazing); Relight's clicks lie 0.5, 5.0 and 2.7 px outside "
-                   "our steepest rim edge at their angles (upper left, right, lower left): one "
-                   "on the edge, two on the ramp's outer end. A per-ray Fresnel-ramp edge model "
-                   "gives r 323-324 but a centre within 0.5 px of ours (1.03-1.19°), a knee "
-                   "model 0.86-1.1° depending on the statistic: no rim rule reproduces all "
-                   "three clicks")
+                   "from Relight's), so the gap is the circle: ours (1248.75, 868.65) r 321.3 "
+                   "against Relight's (1251.8, 870.8) r 325.3 from 3 clicks. The black glass "
+                   "marble's rim is a Fresnel ramp ~12-16 px wide against the bright paper "
+                   "(it mirrors the background at grazing), smeared by the stack's drift "
+                   "(align off, as Relight); its steepest edge (r 320.9, 1.36°) lies inside "
+                   "the silhouette, and the Fresnel-ramp model (rim_profile.py; 0.44 px of "
+                   "that bias on 100 px simulated spheres, 0.08 px left) moves the circle "
+                   "0.6 px towards Relight's. Relight's clicks lie 0.5, 5.0 and 2.7 px "
+                   "outside the steepest edge at their angles (upper left, right, lower "
+                   "left), ±2.5 px about the ramp's end: the 3-click circle's centre is "
+                   "~3 px from any circle through the whole rim")
 def test_marble_automatic_within_one_degree(marble):
     res = calibrate(marble, CalibrationOptions(**_AS_RELIGHT))
     ref = _relight_dirs(marble)
@@ -225,7 +227,7 @@ def test_marble_default_options_calibrate_every_frame(marble):
     shifted, up to 7.7 px. The stack does drift: registered by those shifts the rim fits with
     RMS 1.65 px instead of 2.80 px, and the sphere is refitted there. Relight measured every
     frame against one fixed circle with the orthographic camera, hence 2.27° mean against
-    its directions (2.8° orthographic, 1.36° orthographic without the drift correction)."""
+    its directions (2.8° orthographic, 1.16° orthographic without the drift correction)."""
     res = calibrate(marble, CalibrationOptions())
     assert len(res.spheres) == 1
     assert np.isfinite(res.lights.directions).all()

@@ -94,24 +94,60 @@ def test_spheres_found_on_a_drifting_stack(tmp_path_factory):
     assert err.mean() <= 0.5 and err.max() <= 2.0
 
 
-def test_rim_reflections_stress(tmp_path_factory):
-    """Stress test: the spheres mirror the lit plane, brightest at the rim (Fresnel), as real
-    glossy spheres do. The rim's steepest edge in the median then sits inside the silhouette.
-    Measured (512 px, two 100 px spheres, 49 lights): centres within 0.01 px, radius
-    −0.44 px (−0.44 px on 150 px spheres too: a fixed few-pixel ramp, not a scale error),
-    light error mean 0.58°, max 1.07° (without reflections: radius +0.04 px, 0.13° / 0.22°).
-    The acceptance figures (0.3° mean) are for the default scene, without reflections."""
+def test_rim_reflections_stress(tmp_path_factory, tmp_path):
+    """The spheres mirror the lit plane, brightest at the rim (Fresnel), as real glossy
+    spheres do: the rim's steepest edge sits inside the silhouette, and the Fresnel-ramp rim
+    model (calibration/rim_profile.py) is chosen instead. Measured (512 px, two 100 px
+    spheres, 49 lights): centres within 0.015 px, radius −0.08 px, light error mean 0.16°,
+    max 0.38°; with the steepest edge, radius −0.44 px, 0.58° / 1.07° (without reflections:
+    radius +0.04 px, 0.13° / 0.22°)."""
     folder = scene(tmp_path_factory, size_px=(512, 512), lights="49", spheres=2,
                    sphere_diameter_px=100, sphere_reflections=True)
     t = truth(folder)
-    res = calibrate(folder / "frames", CalibrationOptions(align="off"))
+    res = calibrate(folder / "frames", CalibrationOptions(align="off"), out=tmp_path / "cal",
+                    report=False)
+    doc = json.loads((tmp_path / "cal" / "calibration.json").read_text())
+    assert [s["rim"] for s in doc["spheres"]] == ["fresnel", "fresnel"]
     assert len(res.spheres) == 2
     for s in res.spheres:
         ts = true_sphere(t, s.center_px)
         dc = np.hypot(s.center_px[0] - ts["center_px"][0], s.center_px[1] - ts["center_px"][1])
         dr = s.radius_px - ts["radius_px"]
-        print(f"rim reflections: centre {dc:.3f} px, radius {dr:+.3f} px")
-        assert dc <= 0.1 and -0.6 <= dr <= 0.1
+        print(f"rim reflections: centre {dc:.3f} px, radius {dr:+.3f} px, rim {s.rim}")
+        assert s.rim == "fresnel"
+        assert dc <= 0.1 and abs(dr) <= 0.15
     err = angle_deg(res.lights.directions, np.array(t["spheres"][0]["directions"]))
     print(f"rim reflections: light error mean {err.mean():.3f}°, max {err.max():.3f}°")
-    assert err.mean() <= 0.8 and err.max() <= 1.5
+    assert err.mean() <= 0.3 and err.max() <= 0.75
+
+
+def test_default_spheres_keep_the_steepest_edge(tmp_path_factory):
+    """Without reflections the simulator's rim is a blurred step: the step model fits it
+    better and the rim stays the steepest edge (radius +0.04 px)."""
+    folder = scene(tmp_path_factory, size_px=(512, 512), lights="49", spheres=2,
+                   sphere_diameter_px=100)
+    res = calibrate(folder / "frames", CalibrationOptions(align="off"))
+    t = truth(folder)
+    for s in res.spheres:
+        assert s.rim == "edge"
+        assert abs(s.radius_px - true_sphere(t, s.center_px)["radius_px"]) <= 0.1
+
+
+def test_rim_reflections_under_a_pinhole(tmp_path_factory):
+    """The Fresnel ramp along an off-axis sphere's elliptical rim: each cone ray is searched
+    near its own steepest edge. Measured (384 px, two 80 px spheres in the corners, 50 mm
+    lens on a 36 mm sensor, 49 lights), per sphere: mean 0.23° / 0.19°, max 0.66° / 0.54°;
+    with the steepest edge 0.61° / 1.37° each (without reflections 0.13° / 0.32°)."""
+    folder = scene(tmp_path_factory, size_px=(384, 384), lights="49", spheres=2,
+                   sphere_diameter_px=80, focal_mm=50.0, sphere_reflections=True)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions(align="off", focal_mm=50.0,
+                                                          sensor_width_mm=36.0))
+    assert len(res.spheres) == 2
+    for k, s in enumerate(res.spheres):
+        assert s.rim == "fresnel"
+        err = angle_deg(res.sphere_directions[k],
+                        np.array(true_sphere(t, s.center_px)["directions"]))
+        print(f"pinhole, rim reflections, sphere {s.id}: mean {np.nanmean(err):.3f}°, "
+              f"max {np.nanmax(err):.3f}°")
+        assert np.nanmean(err) <= 0.35 and np.nanmax(err) <= 1.0
