@@ -35,6 +35,12 @@ SMEAR_PX = 1.0
 # refinement would not help it (0.5 s of the coin's 9 s)
 _WRONG_FIELD_MATCH = 0.3
 
+# a sphere refitted on the stack registered by the refined drift replaces the earlier fit
+# where its rim RMS is below this times the earlier one's (a credible refinement), or below
+# _REFIT_GAIN (the graph's drift again: a wrong drift must not move a good sphere)
+_TRUSTED_REFIT_GAIN = 1.25
+_REFIT_GAIN = 0.8
+
 
 @dataclass(frozen=True)
 class SpherePass:
@@ -94,7 +100,13 @@ def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
     if refined is not None:
         shifts = decide_refined(alignment, refined, used_px, opt.drift_threshold_px)
         if not opt.spheres and np.abs(shifts).max() > SMEAR_PX:
-            spheres, _k = refit_registered(scan, spheres, shifts, search=False)
+            # shifts checked against the calibrated lights register the rims better than
+            # the graph's did, though its own smear may have fitted them as regularly (a
+            # 60 px sphere left 0.6 px off, RMS 0.046 against 0.043 px): the new fit
+            # stands unless its rim is markedly rougher
+            spheres, _k = refit_registered(scan, spheres, shifts, search=False,
+                                           gain=_TRUSTED_REFIT_GAIN if refined.credible
+                                           else _REFIT_GAIN)
     out = first
     highlights = first.highlights
     if np.abs(shifts - first.shifts_px).max() > 0.5:  # the spheres sit elsewhere: again

@@ -94,6 +94,27 @@ def test_spheres_found_on_a_drifting_stack(tmp_path_factory):
     assert err.mean() <= 0.5 and err.max() <= 2.0
 
 
+def test_spheres_refitted_on_the_refined_drift(tmp_path_factory):
+    """5 px drifts, 320 px, 60 px spheres: the graph's drift registers the rims well enough
+    to fit them regularly but one 0.6 px off; the drift refined under the calibrated lights
+    (0.02 px from the truth) registers them exactly, and its fit replaces the earlier one
+    although its RMS is hardly lower (0.043 against 0.046 px). Measured: centres within
+    0.04 px, lights mean 0.21°, max 0.68° (keeping the graph's fit: 1.17° / 1.57°)."""
+    folder = scene(tmp_path_factory, size_px=(320, 320), lights="49", spheres=2,
+                   sphere_diameter_px=60, seed=3, drift_px=5)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    assert res.alignment["applied"]
+    for s in res.spheres:
+        ts = true_sphere(t, s.center_px)
+        dc = np.hypot(s.center_px[0] - ts["center_px"][0], s.center_px[1] - ts["center_px"][1])
+        print(f"sphere {s.id}: centre {dc:.3f} px, radius {s.radius_px - ts['radius_px']:+.3f}")
+        assert dc <= 0.15 and abs(s.radius_px - ts["radius_px"]) <= 0.15
+    err = angle_deg(res.lights.directions, np.array(t["spheres"][0]["directions"]))
+    print(f"5 px drift: light error mean {np.nanmean(err):.3f}°, max {np.nanmax(err):.3f}°")
+    assert np.nanmean(err) <= 0.4 and np.nanmax(err) <= 1.0
+
+
 def test_rim_reflections_stress(tmp_path_factory, tmp_path):
     """The spheres mirror the lit plane, brightest at the rim (Fresnel), as real glossy
     spheres do: the rim's steepest edge sits inside the silhouette, and the Fresnel-ramp rim
