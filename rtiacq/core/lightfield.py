@@ -33,8 +33,9 @@ def _weights(nodes: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     return i, i + 1, t
 
 
-def _matrix(nodes: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """(len(x), len(nodes)) interpolation matrix."""
+def interpolation_matrix(nodes: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """(len(x), len(nodes)) linear-interpolation weights of increasing ``nodes`` at ``x``,
+    clamped at the ends (one node: all weight on it)."""
     i0, i1, t = _weights(nodes, x)
     m = np.zeros((x.shape[0], nodes.shape[0]))
     r = np.arange(x.shape[0])
@@ -127,20 +128,22 @@ class LightField:
         wu, wv = self._row_weights(v0, v1, width, u0)
         d = np.einsum("rg,ghc,wh->rwc", wv, self.directions[frame_index].astype(np.float64), wu,
                       optimize=True)
-        k = wv @ self.intensity[frame_index].astype(np.float64) @ wu.T
-        return _unit(d).astype(np.float32), k.astype(np.float32)
+        return _unit(d).astype(np.float32), self._intensity(frame_index, wu, wv)
 
     def intensity_rows(self, frame_index: int, v0: int, v1: int, width: int, *,
                        u0: int = 0) -> np.ndarray:
         """Only the intensity of :meth:`rows`: (v1 − v0, width) float32."""
-        wu, wv = self._row_weights(v0, v1, width, u0)
+        return self._intensity(frame_index, *self._row_weights(v0, v1, width, u0))
+
+    def _intensity(self, frame_index: int, wu: np.ndarray, wv: np.ndarray) -> np.ndarray:
         return (wv @ self.intensity[frame_index].astype(np.float64) @ wu.T).astype(np.float32)
 
     def _row_weights(self, v0: int, v1: int, width: int, u0: int
                      ) -> tuple[np.ndarray, np.ndarray]:
-        wu = _matrix(np.asarray(self.grid_u, np.float64),
-                     np.arange(u0, u0 + width, dtype=np.float64))
-        wv = _matrix(np.asarray(self.grid_v, np.float64), np.arange(v0, v1, dtype=np.float64))
+        wu = interpolation_matrix(np.asarray(self.grid_u, np.float64),
+                                  np.arange(u0, u0 + width, dtype=np.float64))
+        wv = interpolation_matrix(np.asarray(self.grid_v, np.float64),
+                                  np.arange(v0, v1, dtype=np.float64))
         return wu, wv
 
     def is_constant(self, *, atol: float = 1e-6) -> bool:

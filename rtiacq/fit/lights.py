@@ -17,6 +17,7 @@ import numpy as np
 
 from rtiacq.core.colour import linear_to_srgb
 from rtiacq.core.errors import FitError, InputError
+from rtiacq.core.lightfield import interpolation_matrix
 
 
 class Stack(Protocol):
@@ -92,23 +93,12 @@ def interp_grid_rows(values: np.ndarray, grid_u: np.ndarray, grid_v: np.ndarray,
     """Bilinear interpolation of grid values ``(N, Gv, Gu, ...)`` at rows v0…v1−1, columns
     0…width−1 (pixel centres), returning (N, v1−v0, width, ...) float64."""
     vals = np.asarray(values, dtype=np.float64)
-    wv = _hat_weights(np.asarray(grid_v, np.float64), np.arange(v0, v1, dtype=np.float64))
-    wu = _hat_weights(np.asarray(grid_u, np.float64), np.arange(width, dtype=np.float64))
+    wv = interpolation_matrix(np.asarray(grid_v, np.float64), np.arange(v0, v1, dtype=np.float64))
+    wu = interpolation_matrix(np.asarray(grid_u, np.float64), np.arange(width, dtype=np.float64))
     tmp = np.tensordot(wv, vals, axes=([1], [1]))          # (h, N, Gu, ...)
     out = np.tensordot(wu, tmp, axes=([1], [2]))           # (W, h, N, ...)
     out = np.moveaxis(out, (0, 1, 2), (2, 1, 0))           # (N, h, W, ...)
     return out
-
-
-def _hat_weights(nodes: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """(len(x), len(nodes)) linear-interpolation weights, clamped at the ends."""
-    xc = np.clip(x, nodes[0], nodes[-1])
-    j = np.clip(np.searchsorted(nodes, xc, side="right") - 1, 0, len(nodes) - 2)
-    t = (xc - nodes[j]) / (nodes[j + 1] - nodes[j])
-    w = np.zeros((len(x), len(nodes)))
-    w[np.arange(len(x)), j] = 1 - t
-    w[np.arange(len(x)), j + 1] += t
-    return w
 
 
 @dataclass
