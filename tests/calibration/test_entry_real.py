@@ -117,8 +117,10 @@ def test_marble_automatic_agreement_and_report(marble, tmp_path):
                    "that bias on 100 px simulated spheres, 0.08 px left) moves the circle "
                    "0.6 px towards Relight's. Relight's clicks lie 0.5, 5.0 and 2.7 px "
                    "outside the steepest edge at their angles (upper left, right, lower "
-                   "left), ±2.5 px about the ramp's end: the 3-click circle's centre is "
-                   "~3 px from any circle through the whole rim")
+                   "left), ±2.5 px about the ramp's end. The clicks were on the first "
+                   "frame: the marble drifts by up to ~10 px over the stack, and the first "
+                   "frame's rim alone fits (1250.0, 871.5) r 322.9, 2 px from Relight's, "
+                   "which gives 0.72°; the stack's rim is the marble's mean position")
 def test_marble_automatic_within_one_degree(marble):
     res = calibrate(marble, CalibrationOptions(**_AS_RELIGHT))
     ref = _relight_dirs(marble)
