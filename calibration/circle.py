@@ -112,13 +112,17 @@ def fit_circle(points_px: np.ndarray, *, huber_px: float = 0.5, reject_sigma: fl
 
 
 def radial_edge_points(image: np.ndarray, center_px, radius_px: float, *, n_rays: int = 180,
-                       search: float = 0.15, step_px: float = 0.25,
-                       exclude=None) -> tuple[np.ndarray, np.ndarray]:
+                       search: float = 0.15, step_px: float = 0.25, exclude=None,
+                       angles_rad: np.ndarray | None = None,
+                       ray_radii_px: np.ndarray | None = None
+                       ) -> tuple[np.ndarray, np.ndarray]:
     """Sub-pixel edge points along rays cast from a rough centre.
 
     On each ray the profile of ``image`` is sampled bilinearly over
     ``radius·(1 ± search)``; the edge is the position of maximum ``|d/dρ|`` refined with a
-    3-point parabola (§1a step 3).
+    3-point parabola (§1a step 3). The rays leave at ``angles_rad`` (default ``n_rays``
+    evenly spread); with ``ray_radii_px`` (one per ray: an expected rim that is not a
+    circle) ray k is searched over ``ray_radii_px[k] ± search·radius``.
 
     Parameters
     ----------
@@ -132,27 +136,31 @@ def radial_edge_points(image: np.ndarray, center_px, radius_px: float, *, n_rays
     points : (K, 2) edge points (u, v); strength : (K,) |gradient| at each point.
     """
     img = np.asarray(image, dtype=np.float64)
-    ang = np.linspace(0.0, 2 * np.pi, n_rays, endpoint=False)
-    rho = np.arange(radius_px * (1 - search), radius_px * (1 + search) + step_px, step_px)
+    ang = (np.linspace(0.0, 2 * np.pi, n_rays, endpoint=False) if angles_rad is None
+           else np.asarray(angles_rad, np.float64))
+    base = (np.full(len(ang), float(radius_px)) if ray_radii_px is None
+            else np.asarray(ray_radii_px, np.float64))
+    offsets = np.arange(-radius_px * search, radius_px * search + step_px, step_px)
+    rho = base[:, None] + offsets[None, :]
     cu, cv = float(center_px[0]), float(center_px[1])
-    uu = cu + np.cos(ang)[:, None] * rho[None, :]
-    vv = cv + np.sin(ang)[:, None] * rho[None, :]
+    uu = cu + np.cos(ang)[:, None] * rho
+    vv = cv + np.sin(ang)[:, None] * rho
     prof = ndimage.map_coordinates(img, [vv.ravel(), uu.ravel()], order=1, mode="nearest")
-    prof = prof.reshape(len(ang), len(rho))
+    prof = prof.reshape(rho.shape)
     prof = ndimage.gaussian_filter1d(prof, sigma=max(0.5 / step_px, 1.0), axis=1)
     g = np.abs(np.gradient(prof, step_px, axis=1))
     g[:, :2] = 0
     g[:, -2:] = 0
     k = np.argmax(g, axis=1)
     idx = np.arange(len(ang))
-    gm, g0, gp = g[idx, k - 1], g[idx, k], g[idx, np.minimum(k + 1, len(rho) - 1)]
+    gm, g0, gp = g[idx, k - 1], g[idx, k], g[idx, np.minimum(k + 1, rho.shape[1] - 1)]
     den = gm - 2 * g0 + gp
     delta = np.where(np.abs(den) > 1e-12, 0.5 * (gm - gp) / np.where(den == 0, 1, den), 0.0)
     delta = np.clip(delta, -0.5, 0.5)
-    rr = rho[k] + delta * step_px
+    rr = rho[idx, k] + delta * step_px
     pts = np.column_stack([cu + np.cos(ang) * rr, cv + np.sin(ang) * rr])
     strength = g0
-    keep = (k > 1) & (k < len(rho) - 2)
+    keep = (k > 1) & (k < rho.shape[1] - 2)
     if exclude is not None:
         iu = np.clip(np.round(pts[:, 0]).astype(int), 0, img.shape[1] - 1)
         iv = np.clip(np.round(pts[:, 1]).astype(int), 0, img.shape[0] - 1)

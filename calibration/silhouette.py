@@ -51,32 +51,94 @@ def fit_cone(points_px: np.ndarray, size_px: tuple[int, int], f_px: float,
                       float(np.sqrt(np.mean(r[good] ** 2))))
 
 
+def rim_radii_on_rays(cone: SphereCone, from_px, angles_rad: np.ndarray,
+                      size_px: tuple[int, int], f_px: float, max_px: float) -> np.ndarray:
+    """Where rays in the image from ``from_px`` (inside the rim) at ``angles_rad`` cross the
+    cone's rim: (n,) distances in px (NaN where the rim lies beyond ``max_px``)."""
+    pp = image_centre_px(size_px)
+    w = pixel_rays(cone.axis_px[0], cone.axis_px[1], pp, f_px)
+    cu, cv = np.cos(angles_rad), np.sin(angles_rad)
+
+    def outside(rho):
+        rays = pixel_rays(from_px[0] + cu * rho, from_px[1] + cv * rho, pp, f_px)
+        return np.arccos(np.clip(rays @ w, -1.0, 1.0)) > cone.half_angle_rad
+
+    lo, hi = np.zeros(len(angles_rad)), np.full(len(angles_rad), float(max_px))
+    found = outside(hi)
+    for _ in range(40):      # bisection to ~1e-12 of max_px
+        mid = 0.5 * (lo + hi)
+        out = outside(mid)
+        hi, lo = np.where(out, mid, hi), np.where(out, lo, mid)
+    return np.where(found, 0.5 * (lo + hi), np.nan)
+
+
+# searches near the rim each cone predicts, ±15 % of the radius, before the last one (±4 %):
+# a 24 mm lens's corner sphere (rim elongated 1.4×) settles in four
+_MAX_FOLLOW = 8
+
+
+def _cone_on(img: np.ndarray, excl, c, sphere: Sphere, origin, search: float,
+             size_px: tuple[int, int], f_px: float, n_rays: int) -> SphereCone | None:
+    """The cone from one rim image: rays from the circle's centre searched ±``search`` of
+    the radius, then again near the rim each cone predicts (±15 %) until the cone settles,
+    and a last time ±4 %, so that a strongly elongated rim (a wide lens's corner) is
+    followed past the first search."""
+    r = sphere.radius_px
+    pts, _strength = radial_edge_points(img, c, r, n_rays=n_rays, search=search,
+                                        exclude=excl)
+    if len(pts) < n_rays // 2:
+        return None
+    cone = fit_cone(pts + origin, size_px, f_px, sphere.center_px, r)
+    ang = np.linspace(0.0, 2 * np.pi, n_rays, endpoint=False)
+
+    def near_rim(cone: SphereCone, window: float):
+        pred = rim_radii_on_rays(cone, np.asarray(c) + origin, ang, size_px, f_px, 3.0 * r)
+        ok = np.isfinite(pred)
+        found, _strength = radial_edge_points(img, c, r, search=window, exclude=excl,
+                                              angles_rad=ang[ok], ray_radii_px=pred[ok])
+        return found if len(found) >= n_rays // 2 else None
+
+    for _ in range(_MAX_FOLLOW):
+        found = near_rim(cone, 0.15)
+        if found is None:
+            break
+        pts, last = found, cone
+        cone = fit_cone(pts + origin, size_px, f_px, cone.axis_px, r)
+        moved = np.hypot(cone.axis_px[0] - last.axis_px[0], cone.axis_px[1] - last.axis_px[1])
+        if moved < 0.05 and abs(cone.half_angle_rad - last.half_angle_rad) * f_px < 0.05:
+            break
+    found = near_rim(cone, 0.04)
+    if found is not None:
+        pts = found
+        cone = fit_cone(pts + origin, size_px, f_px, cone.axis_px, r)
+    if sphere.rim == "fresnel":      # each ray's ramp, near its steepest edge
+        d = pts - np.asarray(c)
+        pts, _sigma = fresnel_edge_points(img, c, r, angles_rad=np.arctan2(d[:, 1], d[:, 0]),
+                                          ray_radii_px=np.hypot(d[:, 0], d[:, 1]),
+                                          exclude=excl)
+        if len(pts) < n_rays // 2:
+            return None
+        cone = fit_cone(pts + origin, size_px, f_px, cone.axis_px, r)
+    return cone
+
+
 def sphere_cone(scan: StackScan, sphere: Sphere, f_px: float, *,
                 n_rays: int = 360) -> SphereCone | None:
     """The cone of ``sphere`` from the rim in the stack median (rays from the fitted
-    circle's centre, searched only as far as the elongation expected at the sphere's
-    off-axis angle, plus 5 %: the cast shadow and the highlights lie beyond)."""
+    circle's centre, searched first only as far as the elongation expected at the sphere's
+    off-axis angle, plus 5 %: the cast shadow and the highlights lie beyond; then near the
+    rim each cone predicts)."""
     pp = image_centre_px(scan.size_px)
     off = np.hypot(sphere.center_px[0] - pp[0], sphere.center_px[1] - pp[1])
     search = min(0.3, 0.05 + 1.5 * (np.hypot(1.0, off / f_px) - 1.0))
-    box = crop_box(sphere.center_px, sphere.radius_px, scan.size_px)
+    box = crop_box(sphere.center_px, sphere.radius_px * (1.0 + search), scan.size_px)
+    origin = np.array([box[0], box[1]], np.float64)
     c = (sphere.center_px[0] - box[0], sphere.center_px[1] - box[1])
     images, excludes = rim_images(scan, box, sphere.center_px, sphere.radius_px)
     if sphere.rim == "fresnel":     # the silhouette's ramp, as the circle was fitted
         images, excludes = images[1:], excludes[1:]
-    cones = []
-    for img, excl in zip(images, excludes, strict=True):
-        pts, _strength = radial_edge_points(img, c, sphere.radius_px, n_rays=n_rays,
-                                            search=search, exclude=excl)
-        if sphere.rim == "fresnel" and len(pts):  # each ray's ramp, near its steepest edge
-            d = pts - np.asarray(c)
-            pts, _sigma = fresnel_edge_points(img, c, sphere.radius_px,
-                                              angles_rad=np.arctan2(d[:, 1], d[:, 0]),
-                                              ray_radii_px=np.hypot(d[:, 0], d[:, 1]),
-                                              exclude=excl)
-        cones.append(None if len(pts) < n_rays // 2 else fit_cone(
-            pts + np.array([box[0], box[1]], np.float64), scan.size_px, f_px,
-            sphere.center_px, sphere.radius_px))
+    cones = [_cone_on(img, excl, c, sphere, origin, search, scan.size_px, f_px, n_rays)
+             for img, excl in zip(images, excludes, strict=True)]
     if len(cones) == 1:
         return cones[0]
     return prefer_silhouette(*cones)  # as the circle fit chooses

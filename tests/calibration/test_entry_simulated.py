@@ -211,6 +211,30 @@ def test_white_auto_finds_the_patches(tmp_path_factory):
         assert abs(best[2] - rw) <= 4 and abs(best[3] - rh) <= 4
 
 
+def test_wide_lens_corner_spheres_follow_the_elongated_rim(tmp_path_factory):
+    """24 mm on a 36 mm sensor (74° field), 80 px spheres in the corners of 384 px: the rim
+    is an ellipse 1.4× longer than wide, reaching past the first ±30 % search from the
+    circle's centre; the cone is refitted near the rim each cone predicts until it settles
+    (axis within 0.1 px, half-angle 8.62° as the truth). Measured per sphere: lights at
+    ≥ 20° elevation mean 0.22°; all lights mean 0.66° / 0.56°, the worst the 10° lights on
+    the far side (up to 6°, some not found: the highlight search is a disc about the
+    circle, shorter than the ellipse there). Before, 22.8° / 23.9°."""
+    folder = scene(tmp_path_factory, size_px=(384, 384), lights="49", spheres=2,
+                   sphere_diameter_px=80, focal_mm=24.0)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions(align="off", focal_mm=24.0,
+                                                          sensor_width_mm=36.0))
+    assert len(res.spheres) == 2
+    for k, s in enumerate(res.spheres):
+        ref = np.array(true_sphere(t, s.center_px)["directions"])
+        err = angle_deg(res.sphere_directions[k], ref)
+        high = ref[:, 2] >= np.sin(np.radians(20))
+        print(f"24 mm, sphere {s.id}: ≥ 20° mean {np.nanmean(err[high]):.3f}°, all mean "
+              f"{np.nanmean(err):.3f}° max {np.nanmax(err):.3f}°")
+        assert np.nanmean(err[high]) <= 0.3 and np.nanmax(err[high]) <= 1.0
+        assert np.nanmean(err) <= 1.0
+
+
 @pytest.mark.parametrize("focal_mm, mean_deg, max_deg", [(100.0, 0.3, 1.0), (50.0, 0.3, 1.0), (35.0, 0.3, 1.0)])
 def test_perspective_from_exif(tmp_path_factory, tmp_path, focal_mm, mean_deg, max_deg):
     """Frames whose EXIF gives the focal length and focal-plane resolution get the pinhole
