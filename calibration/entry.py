@@ -290,11 +290,12 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     first = graph_raw if graph_raw is not None and alignment["applied"] else shifts
     f_px, lens_why = camera_focal_px(opt.focal_mm, opt.sensor_width_mm, paths,
                                      scan.size_px[0])
-    all_hl: list[list[Highlight]] = sphere_highlights(scan, spheres, first, opt, f_px)
+    cones: dict = {}  # rim cones by circle (pinhole camera), fitted once per sphere
+    all_hl: list[list[Highlight]] = sphere_highlights(scan, spheres, first, opt, f_px,
+                                                      cones=cones)
     t_hl = tick()
 
     # --- per-sphere directions
-    cones: dict = {}  # rim cones by circle (pinhole camera), fitted once per sphere
     dirs, unc, normals = sphere_directions(spheres, all_hl, first, n, f_px, scan.size_px,
                                            cones=sphere_cones(scan, spheres, f_px, cache=cones))
     rejected = []

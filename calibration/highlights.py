@@ -103,23 +103,36 @@ def locate_highlight(y: np.ndarray, disc: np.ndarray, *, saturated_level: float,
 
 def find_highlights(scan: StackScan, sphere: Sphere, *, max_tilt_deg: float = 50.0,
                     saturated_fraction: float = 0.98, shadow_fraction: float = 0.03,
-                    offsets_px: np.ndarray | None = None) -> list[Highlight]:
+                    offsets_px: np.ndarray | None = None,
+                    outline_px: np.ndarray | None = None) -> list[Highlight]:
     """Highlights of one sphere in every frame of the scan.
 
     A frame whose disc peak is below ``shadow_fraction`` of the brightest highlight of the
     stack (or below 8 noise sigmas above the disc median) is in shadow. ``offsets_px``
     (N, 2): where the sphere sits in each frame relative to ``sphere.center_px`` (drift);
-    positions are returned in each frame's own pixels.
+    positions are returned in each frame's own pixels. ``outline_px`` (K,): the rim's
+    distance from ``sphere.center_px`` at K even angles from +u (towards +v), when it is
+    not the circle (a pinhole camera's ellipse); the search region is then that outline
+    scaled by sin(``max_tilt_deg``) instead of the disc.
     """
     n = scan.n_frames
     offs = np.zeros((n, 2)) if offsets_px is None else np.asarray(offsets_px, np.float64)
     tilt = np.sin(np.radians(max_tilt_deg))
+    reach = sphere.radius_px if outline_px is None else float(np.nanmax(outline_px))
     crops = []
     for i in range(n):
         c = (sphere.center_px[0] + offs[i, 0], sphere.center_px[1] + offs[i, 1])
-        u0, v0, u1, v1 = crop_box(c, sphere.radius_px, scan.size_px, margin=1.05)
+        u0, v0, u1, v1 = crop_box(c, reach, scan.size_px, margin=1.05)
         vv, uu = np.mgrid[0:v1 - v0, 0:u1 - u0]
-        disc = np.hypot(uu - (c[0] - u0), vv - (c[1] - v0)) <= tilt * sphere.radius_px
+        du, dv = uu - (c[0] - u0), vv - (c[1] - v0)
+        if outline_px is None:
+            disc = np.hypot(du, dv) <= tilt * sphere.radius_px
+        else:
+            k = len(outline_px)
+            ang = np.mod(np.arctan2(dv, du), 2 * np.pi)
+            edge = np.interp(ang, np.arange(k + 1) * (2 * np.pi / k),
+                             np.append(outline_px, outline_px[0]))
+            disc = np.hypot(du, dv) <= tilt * edge
         nat = scan.gray[i, v0:v1, u0:u1]
         crops.append((nat, disc, u0, v0))
     dtype = scan.gray.dtype

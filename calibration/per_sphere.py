@@ -13,6 +13,7 @@ from calibration.reflection import (
     sphere_normals,
 )
 from calibration.scan import StackScan
+from calibration.silhouette import rim_radii_on_rays, sphere_cones
 from calibration.spheres import Sphere
 from rtiacq.core.geometry import image_centre_px
 
@@ -36,16 +37,32 @@ def search_tilt_deg(sphere: Sphere, max_tilt_deg: float, f_px: float | None,
 
 
 def sphere_highlights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray, opt,
-                      f_px: float | None = None) -> list[list[Highlight]]:
+                      f_px: float | None = None, *,
+                      cones: dict | None = None) -> list[list[Highlight]]:
     """Highlights of every sphere, searched where it sits in each frame (``shifts``: the
     drift, (N, 2), or each sphere's own, (S, N, 2)) within :func:`search_tilt_deg`;
-    positions in each frame's own pixels."""
+    positions in each frame's own pixels. With a pinhole camera the search region follows
+    the rim's cone (:func:`calibration.silhouette.sphere_cones`, ``cones`` its cache): off
+    axis the rim is an ellipse reaching past the circle."""
     shifts = np.asarray(shifts, np.float64)
     per = shifts if shifts.ndim == 3 else [shifts] * len(spheres)
+    fitted = sphere_cones(scan, spheres, f_px, cache=cones) or [None] * len(spheres)
     return [find_highlights(scan, s, offsets_px=offs if np.any(offs) else None,
                             max_tilt_deg=search_tilt_deg(s, opt.max_tilt_deg, f_px,
-                                                         scan.size_px))
-            for s, offs in zip(spheres, per, strict=True)]
+                                                         scan.size_px),
+                            outline_px=None if cone is None else _outline(
+                                cone, s, f_px, scan.size_px))
+            for s, offs, cone in zip(spheres, per, fitted, strict=True)]
+
+
+def _outline(cone, sphere: Sphere, f_px: float, size_px: tuple[int, int],
+             n: int = 180) -> np.ndarray | None:
+    """The cone's rim as distances from the circle's centre at ``n`` even angles (None
+    where a ray misses it: the circle's centre is not inside)."""
+    ang = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    radii = rim_radii_on_rays(cone, sphere.center_px, ang, size_px, f_px,
+                              3.0 * sphere.radius_px)
+    return radii if np.isfinite(radii).all() else None
 
 
 def sphere_directions(spheres: list[Sphere], all_hl: list[list[Highlight]], shifts: np.ndarray,

@@ -110,7 +110,7 @@ def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
     out = first
     highlights = first.highlights
     if np.abs(shifts - first.shifts_px).max() > 0.5:  # the spheres sit elsewhere: again
-        highlights = sphere_highlights(scan, spheres, shifts, opt, f_px)
+        highlights = sphere_highlights(scan, spheres, shifts, opt, f_px, cones=cones)
     if refined is not None or np.any(shifts != first.shifts_px):
         out = directions_pass(scan, spheres, highlights, shifts, f_px, cones)
     if refined is None:
@@ -122,7 +122,7 @@ def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
         threshold_px=opt.drift_threshold_px)
     if moved is not None:  # each sphere searched where the roll/zoom put it
         spheres, offsets, warps = moved
-        highlights = sphere_highlights(scan, spheres, offsets, opt, f_px)
+        highlights = sphere_highlights(scan, spheres, offsets, opt, f_px, cones=cones)
         out = directions_pass(scan, spheres, highlights, shifts, f_px, cones, warps=warps)
     if "affine" in alignment:
         record("affine", moved is not None, alignment["affine"])

@@ -215,10 +215,11 @@ def test_wide_lens_corner_spheres_follow_the_elongated_rim(tmp_path_factory):
     """24 mm on a 36 mm sensor (74° field), 80 px spheres in the corners of 384 px: the rim
     is an ellipse 1.4× longer than wide, reaching past the first ±30 % search from the
     circle's centre; the cone is refitted near the rim each cone predicts until it settles
-    (axis within 0.1 px, half-angle 8.62° as the truth). Measured per sphere: lights at
-    ≥ 20° elevation mean 0.22°; all lights mean 0.66° / 0.56°, the worst the 10° lights on
-    the far side (up to 6°, some not found: the highlight search is a disc about the
-    circle, shorter than the ellipse there). Before, 22.8° / 23.9°."""
+    (axis within 0.1 px, half-angle 8.62° as the truth), and the highlights are searched
+    inside the cone's outline, not the circle's disc. Measured per sphere: mean 0.23°,
+    max 0.57° / 0.58° (0.22° at ≥ 20° elevation). Before: 22.8° / 23.9° mean; with the
+    cone but the circle's disc, 0.66° / 0.56° mean, the far side's 10° lights up to 6° off
+    or not found."""
     folder = scene(tmp_path_factory, size_px=(384, 384), lights="49", spheres=2,
                    sphere_diameter_px=80, focal_mm=24.0)
     t = truth(folder)
@@ -226,13 +227,11 @@ def test_wide_lens_corner_spheres_follow_the_elongated_rim(tmp_path_factory):
                                                           sensor_width_mm=36.0))
     assert len(res.spheres) == 2
     for k, s in enumerate(res.spheres):
-        ref = np.array(true_sphere(t, s.center_px)["directions"])
-        err = angle_deg(res.sphere_directions[k], ref)
-        high = ref[:, 2] >= np.sin(np.radians(20))
-        print(f"24 mm, sphere {s.id}: ≥ 20° mean {np.nanmean(err[high]):.3f}°, all mean "
-              f"{np.nanmean(err):.3f}° max {np.nanmax(err):.3f}°")
-        assert np.nanmean(err[high]) <= 0.3 and np.nanmax(err[high]) <= 1.0
-        assert np.nanmean(err) <= 1.0
+        err = angle_deg(res.sphere_directions[k],
+                        np.array(true_sphere(t, s.center_px)["directions"]))
+        print(f"24 mm, sphere {s.id}: mean {np.mean(err):.3f}°, max {np.max(err):.3f}°")
+        assert np.isfinite(err).all()
+        assert np.mean(err) <= 0.3 and np.max(err) <= 1.0
 
 
 @pytest.mark.parametrize("focal_mm, mean_deg, max_deg", [(100.0, 0.3, 1.0), (50.0, 0.3, 1.0), (35.0, 0.3, 1.0)])
