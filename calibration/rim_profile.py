@@ -112,7 +112,7 @@ def _best_sigma(prof, rho, radii, fresnel: bool,
     the blurs to try."""
     def score(s: float) -> tuple[float, np.ndarray]:
         res = _residuals(prof, rho, radii, s, fresnel)
-        return float(np.median(res.min(axis=1))), res
+        return float(np.median(_ray_minima(res)[2])), res
 
     if sigmas is not None:
         best = min(((*score(s), s) for s in sigmas), key=lambda t: t[0])
@@ -178,13 +178,24 @@ def fresnel_edge_points(image: np.ndarray, center_px, radius_px: float, *,
     prof, keep = _sample(image, center_px, ang, base, rho - radius_px, exclude)
     sigmas = None if sigma_px is None else (sigma_px,)
     _score, sigma, res = _best_sigma(prof[keep], rho, radii, True, sigmas)
-    k = np.clip(np.argmin(res, axis=1), 1, len(radii) - 2)
-    i = np.arange(len(res))
-    lo, mid, hi = res[i, k - 1], res[i, k], res[i, k + 1]
-    den = lo - 2.0 * mid + hi
-    delta = np.where(den > 0, 0.5 * (lo - hi) / np.where(den > 0, den, 1.0), 0.0)
-    r = base[keep] + (radii[k] - radius_px) + np.clip(delta, -1.0, 1.0) * STEP_PX
+    k, delta, _least = _ray_minima(res)
+    r = base[keep] + (radii[k] - radius_px) + delta * STEP_PX
     a = ang[keep]
     pts = np.column_stack([center_px[0] + np.cos(a) * r, center_px[1] + np.sin(a) * r])
     inner = (np.argmin(res, axis=1) > 0) & (np.argmin(res, axis=1) < len(radii) - 1)
     return pts[inner], sigma
+
+
+def _ray_minima(res: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each ray's least residual over the candidate radii, between the grid's nodes: the
+    node k, the offset (in steps, |δ| ≤ 1) and the value of the parabola through k − 1, k,
+    k + 1 (the nodes alone would make the score jump with where the rim falls between
+    them)."""
+    k = np.clip(np.argmin(res, axis=1), 1, res.shape[1] - 2)
+    i = np.arange(len(res))
+    lo, mid, hi = res[i, k - 1], res[i, k], res[i, k + 1]
+    den = lo - 2.0 * mid + hi
+    safe = np.where(den > 0, den, 1.0)
+    delta = np.clip(np.where(den > 0, 0.5 * (lo - hi) / safe, 0.0), -1.0, 1.0)
+    least = np.where(den > 0, mid - (lo - hi) ** 2 / (8.0 * safe), mid)
+    return k, delta, np.maximum(np.minimum(least, mid), 0.0)

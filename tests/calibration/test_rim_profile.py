@@ -5,6 +5,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from calibration.circle import fit_circle, radial_edge_points
 from calibration.rim_profile import fresnel_edge_points, rim_model
@@ -14,14 +16,15 @@ CENTRE = (70.3, 68.8)
 
 
 def _disc(radius_px: float, sigma_px: float, *, ramp: bool, body: float = 0.02,
-          back: float = 0.4, size: int = 140, sub: int = 4, seed: int = 0) -> np.ndarray:
+          back: float = 0.4, size: int = 140, sub: int = 4, seed: int = 0,
+          centre=CENTRE) -> np.ndarray:
     """A sphere's silhouette image: ``body`` inside, ``back`` outside, with (``ramp``) the
     Fresnel ramp S(u) = (1 − √(1 − u²))^5 from one to the other; supersampled ``sub``×,
     blurred by a Gaussian of ``sigma_px`` and given 0.3 % noise."""
     n = size * sub
     c = (np.arange(n) + 0.5) / sub - 0.5
     uu, vv = np.meshgrid(c, c)
-    u = np.hypot(uu - CENTRE[0], vv - CENTRE[1]) / radius_px
+    u = np.hypot(uu - centre[0], vv - centre[1]) / radius_px
     inside = u < 1.0
     s = (1.0 - np.sqrt(1.0 - np.clip(u, 0, 1) ** 2)) ** 5 if ramp else 0.0
     img = np.where(inside, body + (back - body) * s, back)
@@ -56,3 +59,27 @@ def test_no_ramp_is_fitted_against_a_dark_background():
     img = _disc(50.0, 0.9, ramp=True, body=0.3, back=0.05)
     m = rim_model(img, CENTRE, 50.0)
     assert m.model == "edge" and m.contrast < 1.0
+
+
+@settings(max_examples=12, deadline=None)
+@given(radius=st.floats(20.0, 60.0), sigma=st.floats(0.5, 1.5), body=st.floats(0.0, 0.08),
+       back=st.floats(0.2, 0.8), du=st.floats(-0.5, 0.5), dv=st.floats(-0.5, 0.5),
+       ramp=st.booleans(), seed=st.integers(0, 99))
+def test_rim_model_tells_ramp_from_step_and_places_the_rim(radius, sigma, body, back, du, dv,
+                                                           ramp, seed):
+    """Over radii 20-60 px, blurs 0.5-1.5 px and contrasts ≥ 2.5: the model is told right,
+    and the circle through the chosen rim is within 0.15 px of the truth. (Beyond a blur
+    of about r/10 the two profiles cannot be told apart: r 20 px, σ 2 px gives ratios of
+    1.05 for both; the Fresnel fit of a step then reads +0.3 px, the edge of a ramp −0.05.)"""
+    centre = (70.0 + du, 70.0 + dv)
+    img = _disc(radius, sigma, ramp=ramp, body=body, back=back, seed=seed, centre=centre)
+    start = (70.0, 70.0)
+    m = rim_model(img, start, radius)
+    assert m.model == ("fresnel" if ramp else "edge"), m
+    if ramp:
+        fit = fresnel_rim(img, start, radius)
+    else:
+        fit = fit_circle(radial_edge_points(img, start, radius, search=0.15)[0])
+        fit = fit_circle(radial_edge_points(img, fit.center_px, fit.radius_px, search=0.05)[0])
+    assert abs(fit.radius_px - radius) <= 0.15
+    assert np.hypot(fit.center_px[0] - centre[0], fit.center_px[1] - centre[1]) <= 0.1
