@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage, optimize
 
+from calibration.circle import CircleFit, fit_circle
+
 SIGMA_RANGE_PX = (0.3, 6.0)
 FINE_PX = 0.05
 STEP_PX = 0.25
@@ -199,3 +201,21 @@ def _ray_minima(res: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     delta = np.clip(np.where(den > 0, 0.5 * (lo - hi) / safe, 0.0), -1.0, 1.0)
     least = np.where(den > 0, mid - (lo - hi) ** 2 / (8.0 * safe), mid)
     return k, delta, np.maximum(np.minimum(least, mid), 0.0)
+
+
+def fresnel_rim(image: np.ndarray, center_px, radius_px: float, *, n_rays: int = 360,
+                exclude: np.ndarray | None = None) -> CircleFit | None:
+    """The circle through a rim image's Fresnel-ramp rim when that model explains the rim
+    at least as well as a step (:func:`rim_model`), else None. Two rounds, the
+    blur found in the first kept in the second."""
+    if rim_model(image, center_px, radius_px, exclude=exclude).model != "fresnel":
+        return None
+    c, r, sigma, fit = np.asarray(center_px, np.float64), float(radius_px), None, None
+    for _round in range(2):
+        pts, sigma = fresnel_edge_points(image, c, r, n_rays=n_rays, sigma_px=sigma,
+                                         exclude=exclude)
+        if len(pts) < n_rays // 2:
+            return None
+        fit = fit_circle(pts, huber_px=0.5)
+        c, r = np.array(fit.center_px), fit.radius_px
+    return fit

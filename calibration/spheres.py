@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from calibration.circle import CircleFit, fit_circle, radial_edge_points
-from calibration.rim_profile import fresnel_edge_points, rim_model
+from calibration.rim_profile import fresnel_rim
 from calibration.scan import RegisteredScan, StackScan, registered_view
 
 
@@ -296,8 +296,8 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
     ``min_median_contrast``, else the linear mean); the silhouette's fit is kept unless its
     RMS is more than 1.5× that of the max image's. Rounds at ±15 %, ±5 % and ±3 % around
     the current radius; then, where the chosen image's rim is a Fresnel ramp into a brighter
-    background (:func:`fresnel_rim`), the circle through that ramp's outer end instead of
-    its steepest edge (``rim="fresnel"``).
+    background (:func:`calibration.rim_profile.fresnel_rim`), the circle through that
+    ramp's outer end instead of its steepest edge (``rim="fresnel"``).
     """
     box = crop_box(center_px, radius_px, scan.size_px)
     u0, v0 = box[0], box[1]
@@ -330,24 +330,6 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
     return Sphere(sphere_id, (float(c[0] + u0), float(c[1] + v0)), float(r), kind,
                   best.rms_px, best.center_sigma_px, best.radius_sigma_px, source,
                   best.n_points, rim)
-
-
-def fresnel_rim(image: np.ndarray, center_px, radius_px: float, *, n_rays: int = 360,
-                exclude: np.ndarray | None = None) -> CircleFit | None:
-    """The circle through a rim image's Fresnel-ramp rim (:mod:`calibration.rim_profile`)
-    when that model explains the rim at least as well as a step, else None. Two rounds, the
-    blur found in the first kept in the second."""
-    if rim_model(image, center_px, radius_px, exclude=exclude).model != "fresnel":
-        return None
-    c, r, sigma, fit = np.asarray(center_px, np.float64), float(radius_px), None, None
-    for _round in range(2):
-        pts, sigma = fresnel_edge_points(image, c, r, n_rays=n_rays, sigma_px=sigma,
-                                         exclude=exclude)
-        if len(pts) < n_rays // 2:
-            return None
-        fit = fit_circle(pts, huber_px=0.5)
-        c, r = np.array(fit.center_px), fit.radius_px
-    return fit
 
 
 def renumber(spheres: list[Sphere]) -> list[Sphere]:

@@ -9,8 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from calibration.circle import fit_circle, radial_edge_points
-from calibration.rim_profile import fresnel_edge_points, rim_model
-from calibration.spheres import fresnel_rim
+from calibration.rim_profile import fresnel_edge_points, fresnel_rim, rim_model
 
 CENTRE = (70.3, 68.8)
 
