@@ -12,7 +12,9 @@ from rtiacq.core.errors import FormatError
 
 def read_spheres(path: str | os.PathLike, *, size_px: tuple[int, int] | None = None
                  ) -> tuple[Sphere, ...]:
-    """Spheres from a ``SPHERES.json`` or a ``.relight`` project.
+    """Spheres from a ``SPHERES.json`` or a ``.relight`` project. A ``calibration.json``
+    serves as a ``SPHERES.json``; its optional ``rim`` (``"edge"`` or ``"fresnel"``) says
+    how the rim was read, for the cone of a pinhole camera.
 
     Raises
     ------
@@ -44,12 +46,15 @@ def read_spheres(path: str | os.PathLike, *, size_px: tuple[int, int] | None = N
         try:
             c = s["center_px"]
             sph = Sphere(k + 1, (float(c[0]), float(c[1])), float(s["radius_px"]),
-                         str(s.get("kind", "black")), source="file")
+                         str(s.get("kind", "black")), source="file",
+                         rim=str(s.get("rim", "edge")))
         except (KeyError, TypeError, ValueError, IndexError):
             raise FormatError(f"sphere {k + 1} needs center_px [u, v] and radius_px",
                               path=p) from None
         if sph.kind not in ("black", "chrome"):
             raise FormatError(f"sphere {k + 1}: kind must be black or chrome", path=p)
+        if sph.rim not in ("edge", "fresnel"):   # calibration.json's spheres say how
+            raise FormatError(f"sphere {k + 1}: rim must be edge or fresnel", path=p)
         out.append(sph)
     return _check(tuple(out), p, size_px)
 

@@ -18,7 +18,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("dir", metavar="DIR", help="folder of frames (INTERFACES.md §1)")
     p.add_argument("--out", default=None, help="output folder (default: DIR/calibrated)")
     p.add_argument("--spheres", default="auto",
-                   help="auto (default), a SPHERES.json or a RelightLab .relight project")
+                   help="auto (default), a SPHERES.json (an earlier calibration.json "
+                        "serves) or a RelightLab .relight project")
     p.add_argument("--sphere-type", choices=["black", "chrome"], default="black",
                    help="what the spheres are made of (default black)")
     p.add_argument("--focal", type=float, default=None, metavar="MM",

@@ -136,6 +136,28 @@ def test_manual_spheres_override(small_directional, tmp_path):
     assert angle_deg(res.lights.directions, true).mean() <= 0.3
 
 
+def test_a_calibration_json_serves_as_spheres_file(tmp_path):
+    """``--spheres`` takes an earlier calibration.json: centres, radii and how each rim
+    was read; a rim that is neither edge nor fresnel is refused with its sphere named."""
+    import json
+
+    from calibration.given import read_spheres
+    from rtiacq.core.errors import FormatError
+
+    f = tmp_path / "calibration.json"
+    f.write_text(json.dumps({"spheres": [
+        {"id": 1, "center_px": [60.5, 70.25], "radius_px": 40.0, "kind": "black",
+         "fit_rms_px": 0.05, "source": "auto", "rim": "fresnel"},
+        {"id": 2, "center_px": [300.0, 310.0], "radius_px": 41.0, "kind": "chrome"}]}))
+    a, b = read_spheres(f)
+    assert (a.center_px, a.radius_px, a.rim, a.source) == ((60.5, 70.25), 40.0, "fresnel",
+                                                           "file")
+    assert (b.kind, b.rim) == ("chrome", "edge")
+    f.write_text(json.dumps({"spheres": [{"center_px": [1, 2], "radius_px": 9, "rim": "x"}]}))
+    with pytest.raises(FormatError, match="sphere 1: rim must be edge or fresnel"):
+        read_spheres(f)
+
+
 def test_affine_model_on_request(small_near):
     res = calibrate(small_near, CalibrationOptions(light_model="affine", align="off"))
     assert res.model.chosen == "affine" and "asked" in res.model.reason
