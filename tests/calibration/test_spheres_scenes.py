@@ -119,9 +119,9 @@ def test_rim_reflections_stress(tmp_path_factory, tmp_path):
     """The spheres mirror the lit plane, brightest at the rim (Fresnel), as real glossy
     spheres do: the rim's steepest edge sits inside the silhouette, and the Fresnel-ramp rim
     model (calibration/rim_profile.py) is chosen instead. Measured (512 px, two 100 px
-    spheres, 49 lights): centres within 0.015 px, radius −0.08 px, light error mean 0.16°,
-    max 0.38°; with the steepest edge, radius −0.44 px, 0.58° / 1.07° (without reflections:
-    radius +0.04 px, 0.13° / 0.22°)."""
+    spheres, 49 lights): centres within 0.015 px, radius −0.08 / −0.05 px, light error mean
+    0.14°, max 0.34°; with the steepest edge, radius −0.44 px, 0.58° / 1.07° (without
+    reflections: radius +0.04 px, 0.13° / 0.22°)."""
     folder = scene(tmp_path_factory, size_px=(512, 512), lights="49", spheres=2,
                    sphere_diameter_px=100, sphere_reflections=True)
     t = truth(folder)
@@ -157,8 +157,8 @@ def test_default_spheres_keep_the_steepest_edge(tmp_path_factory):
 def test_rim_reflections_under_a_pinhole(tmp_path_factory):
     """The Fresnel ramp along an off-axis sphere's elliptical rim: each cone ray is searched
     near its own steepest edge. Measured (384 px, two 80 px spheres in the corners, 50 mm
-    lens on a 36 mm sensor, 49 lights), per sphere: mean 0.23° / 0.19°, max 0.66° / 0.54°;
-    with the steepest edge 0.61° / 1.37° each (without reflections 0.13° / 0.32°)."""
+    lens on a 36 mm sensor, 49 lights), per sphere: mean 0.20°, max 0.59° / 0.57°; with the
+    steepest edge 0.61° / 1.37° each (without reflections 0.13° / 0.32°)."""
     folder = scene(tmp_path_factory, size_px=(384, 384), lights="49", spheres=2,
                    sphere_diameter_px=80, focal_mm=50.0, sphere_reflections=True)
     t = truth(folder)
