@@ -28,12 +28,12 @@ from calibration.near import (
 )
 from calibration.per_sphere import search_tilt_deg, sphere_directions, sphere_highlights
 from calibration.register import warps_from_shifts
+from calibration.report import overlay_inputs
 from calibration.scan import frame_source, scan_frames
 from calibration.second_pass import SMEAR_PX, SpherePass, second_pass
 from calibration.silhouette import sphere_cones
 from calibration.spheres import (
     Sphere,
-    crop_box,
     find_spheres,
     refit_registered,
     renumber,
@@ -305,10 +305,6 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         s_count = len(spheres)
         if rejected:
             steps.append(Step("vet_spheres", True, rejection_summary(rejected), tick()))
-    overlays = {}
-    for s in spheres:
-        box = crop_box(s.center_px, s.radius_px, scan.size_px, margin=1.2)
-        overlays[s.id] = (scan.crop_stack(box).max(axis=0), (box[0], box[1]))
     n_found = int(np.isfinite(dirs[..., 0]).sum())
     tilts = "" if f_px is None else "; widened by half the off-axis angle: " + ", ".join(
         f"{search_tilt_deg(s, opt.max_tilt_deg, f_px, scan.size_px):.1f}°" for s in spheres)
@@ -332,6 +328,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
                              record=record)
         spheres, all_hl, fused = placed.spheres, placed.highlights, placed.fused
         dirs, unc, normals = placed.directions, placed.uncertainty_deg, placed.normals
+    overlays = overlay_inputs(scan, spheres, f_px, cones)
 
     # --- flags, model
     flags: list[list[str]] = [[] for _ in range(n)]

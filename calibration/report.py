@@ -23,9 +23,35 @@ def _colour(unc_deg: float) -> tuple[int, int, int]:
     return (int(255 * min(1, 2 * t)), int(255 * min(1, 2 * (1 - t))), 0)
 
 
+def overlay_inputs(scan, spheres, f_px: float | None, cones: dict) -> dict:
+    """{sphere id: (the stack's max over its crop, the crop's origin (u0, v0), the rim used
+    as (K, 2) points or None for the circle)}: with a pinhole camera the rim is the cone's
+    outline (``cones``: the cache of :func:`calibration.silhouette.sphere_cones`)."""
+    from calibration.silhouette import rim_radii_on_rays, sphere_cones
+    from calibration.spheres import crop_box
+
+    fitted = sphere_cones(scan, spheres, f_px, cache=cones) or [None] * len(spheres)
+    out = {}
+    for s, cone in zip(spheres, fitted, strict=True):
+        outline = None
+        if cone is not None:
+            ang = np.linspace(0.0, 2 * np.pi, 360, endpoint=False)
+            rr = rim_radii_on_rays(cone, s.center_px, ang, scan.size_px, f_px,
+                                   3.0 * s.radius_px)
+            if np.isfinite(rr).all():
+                outline = np.column_stack([s.center_px[0] + np.cos(ang) * rr,
+                                           s.center_px[1] + np.sin(ang) * rr])
+        reach = s.radius_px if outline is None else float(
+            np.max(np.hypot(*(outline - np.asarray(s.center_px)).T)))
+        box = crop_box(s.center_px, reach, scan.size_px, margin=1.2)
+        out[s.id] = (scan.crop_stack(box).max(axis=0), (box[0], box[1]), outline)
+    return out
+
+
 def sphere_overlay(crop_gray: np.ndarray, origin_px, sphere, highlights, names,
-                   uncertainty_deg) -> np.ndarray:
-    """(h, w, 3) uint8 RGB overlay of one sphere: its max image, rim and labelled highlights."""
+                   uncertainty_deg, outline_px: np.ndarray | None = None) -> np.ndarray:
+    """(h, w, 3) uint8 RGB overlay of one sphere: its max image, rim (the fitted circle, or
+    ``outline_px`` (K, 2), a pinhole camera's cone) and labelled highlights."""
     g = crop_gray.astype(np.float64)
     g = (255 * (g - g.min()) / max(g.max() - g.min(), 1e-9)).astype(np.uint8)
     img = cv2.cvtColor(g, cv2.COLOR_GRAY2RGB)
@@ -38,8 +64,12 @@ def sphere_overlay(crop_gray: np.ndarray, origin_px, sphere, highlights, names,
                 int(round(((v - v0) * scale + (scale - 1) / 2) * _SUB)))
 
     cu, cv = sphere.center_px
-    cv2.circle(img, pt(cu, cv), int(round(sphere.radius_px * scale * _SUB)), (255, 0, 0), 1,
-               cv2.LINE_AA, 4)
+    if outline_px is None:
+        cv2.circle(img, pt(cu, cv), int(round(sphere.radius_px * scale * _SUB)), (255, 0, 0),
+                   1, cv2.LINE_AA, 4)
+    else:
+        poly = np.array([pt(u, v) for u, v in outline_px], np.int32).reshape(-1, 1, 2)
+        cv2.polylines(img, [poly], True, (255, 0, 0), 1, cv2.LINE_AA, 4)
     cv2.drawMarker(img, tuple(int(round(x / _SUB)) for x in pt(cu, cv)), (255, 0, 0),
                    cv2.MARKER_CROSS, 10, 1)
     for h in highlights:
@@ -82,13 +112,13 @@ def write_report(res, folder: str | os.PathLike, *, scan=None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     crops = getattr(res, "overlays", None) or {}
     for k, s in enumerate(res.spheres):
-        crop, origin = crops.get(s.id, (None, None))
+        crop, origin, outline = crops.get(s.id, (None, None, None))
         if crop is None:
             box = crop_box(s.center_px, s.radius_px, res.size_px, margin=1.2)
             crop = np.zeros((box[3] - box[1], box[2] - box[0]), np.uint8)
             origin = (box[0], box[1])
         img = sphere_overlay(crop, origin, s, res.highlights[k], res.frames,
-                             res.sphere_uncertainty_deg[k])
+                             res.sphere_uncertainty_deg[k], outline)
         write_image(out / f"sphere_{s.id}.png", img, bits=8)
     write_image(out / "lightmap.png", light_map(res.lights.directions,
                                                 res.lights.uncertainty_deg), bits=8)

@@ -241,7 +241,9 @@ def test_wide_lens_corner_spheres_follow_the_elongated_rim(tmp_path_factory):
     inside the cone's outline, not the circle's disc. Measured per sphere: mean 0.23°,
     max 0.57° / 0.58° (0.22° at ≥ 20° elevation). Before: 22.8° / 23.9° mean; with the
     cone but the circle's disc, 0.66° / 0.56° mean, the far side's 10° lights up to 6° off
-    or not found."""
+    or not found. The report draws the cone's outline, on the true rim within 0.5 px."""
+    from calibration.silhouette import SphereCone, rim_radii_on_rays
+
     folder = scene(tmp_path_factory, size_px=(384, 384), lights="49", spheres=2,
                    sphere_diameter_px=80, focal_mm=24.0)
     t = truth(folder)
@@ -254,6 +256,20 @@ def test_wide_lens_corner_spheres_follow_the_elongated_rim(tmp_path_factory):
         print(f"24 mm, sphere {s.id}: mean {np.mean(err):.3f}°, max {np.max(err):.3f}°")
         assert np.isfinite(err).all()
         assert np.mean(err) <= 0.3 and np.max(err) <= 1.0
+        # the report draws the cone's outline: on the true rim to a fraction of a pixel
+        ts = true_sphere(t, s.center_px)
+        centre_mm = np.array(ts["center_mm"])
+        eye = np.array([0.0, 0.0, t["camera"]["distance_mm"]])
+        true_cone = SphereCone(tuple(ts["center_px"]), float(np.arcsin(
+            centre_mm[2] / np.linalg.norm(centre_mm - eye))), 0.0)
+        outline = res.overlays[s.id][2]
+        d = outline - np.asarray(s.center_px)
+        ang = np.arctan2(d[:, 1], d[:, 0])
+        want = rim_radii_on_rays(true_cone, s.center_px, ang, (384, 384),
+                                 t["camera"]["focal_px"], 200.0)
+        gap = np.hypot(d[:, 0], d[:, 1]) - want
+        print(f"24 mm, sphere {s.id}: outline against the true rim max {np.abs(gap).max():.3f} px")
+        assert np.abs(gap).max() <= 0.5
 
 
 @pytest.mark.parametrize("focal_mm, mean_deg, max_deg", [(100.0, 0.3, 1.0), (50.0, 0.3, 1.0), (35.0, 0.3, 1.0)])
