@@ -16,7 +16,7 @@ from scipy.optimize import least_squares
 
 from calibration.circle import radial_edge_points
 from calibration.reflection import pixel_rays
-from calibration.rim_profile import fresnel_edge_points
+from calibration.rim_profile import fresnel_edge_points, rim_model
 from calibration.scan import StackScan
 from calibration.spheres import Sphere, crop_box, prefer_silhouette, rim_images
 from rtiacq.core.geometry import image_centre_px
@@ -82,7 +82,8 @@ def _cone_on(img: np.ndarray, excl, c, sphere: Sphere, origin, search: float,
     """The cone from one rim image: rays from the circle's centre searched ±``search`` of
     the radius, then again near the rim each cone predicts (±15 %) until the cone settles,
     and a last time ±4 %, so that a strongly elongated rim (a wide lens's corner) is
-    followed past the first search."""
+    followed past the first search. For a sphere whose circle was fitted through a Fresnel
+    ramp, the rays are read under that model where this image's rim is one."""
     r = sphere.radius_px
     pts, _strength = radial_edge_points(img, c, r, n_rays=n_rays, search=search,
                                         exclude=excl)
@@ -111,8 +112,8 @@ def _cone_on(img: np.ndarray, excl, c, sphere: Sphere, origin, search: float,
     if found is not None:
         pts = found
         cone = fit_cone(pts + origin, size_px, f_px, cone.axis_px, r)
-    if sphere.rim == "fresnel":      # each ray's ramp, near its steepest edge
-        d = pts - np.asarray(c)
+    if sphere.rim == "fresnel" and rim_model(img, c, r, exclude=excl).model == "fresnel":
+        d = pts - np.asarray(c)      # each ray's ramp, near its steepest edge
         pts, _sigma = fresnel_edge_points(img, c, r, angles_rad=np.arctan2(d[:, 1], d[:, 0]),
                                           ray_radii_px=np.hypot(d[:, 0], d[:, 1]),
                                           exclude=excl)
@@ -134,13 +135,9 @@ def sphere_cone(scan: StackScan, sphere: Sphere, f_px: float, *,
     box = crop_box(sphere.center_px, sphere.radius_px * (1.0 + search), scan.size_px)
     origin = np.array([box[0], box[1]], np.float64)
     c = (sphere.center_px[0] - box[0], sphere.center_px[1] - box[1])
-    images, excludes = rim_images(scan, box, sphere.center_px, sphere.radius_px)
-    if sphere.rim == "fresnel":     # the silhouette's ramp, as the circle was fitted
-        images, excludes = images[1:], excludes[1:]
     cones = [_cone_on(img, excl, c, sphere, origin, search, scan.size_px, f_px, n_rays)
-             for img, excl in zip(images, excludes, strict=True)]
-    if len(cones) == 1:
-        return cones[0]
+             for img, excl in zip(*rim_images(scan, box, sphere.center_px, sphere.radius_px),
+                                  strict=True)]
     return prefer_silhouette(*cones)  # as the circle fit chooses
 
 

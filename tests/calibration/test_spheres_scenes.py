@@ -157,8 +157,8 @@ def test_default_spheres_keep_the_steepest_edge(tmp_path_factory):
 def test_rim_reflections_under_a_pinhole(tmp_path_factory):
     """The Fresnel ramp along an off-axis sphere's elliptical rim: each cone ray is searched
     near its own steepest edge. Measured (384 px, two 80 px spheres in the corners, 50 mm
-    lens on a 36 mm sensor, 49 lights), per sphere: mean 0.20°, max 0.59° / 0.57°; with the
-    steepest edge 0.61° / 1.37° each (without reflections 0.13° / 0.32°)."""
+    lens on a 36 mm sensor, 49 lights), per sphere: mean 0.17° / 0.15°, max 0.42° / 0.33°;
+    with the steepest edge 0.61° / 1.37° each (without reflections 0.13° / 0.32°)."""
     folder = scene(tmp_path_factory, size_px=(384, 384), lights="49", spheres=2,
                    sphere_diameter_px=80, focal_mm=50.0, sphere_reflections=True)
     t = truth(folder)
@@ -171,4 +171,4 @@ def test_rim_reflections_under_a_pinhole(tmp_path_factory):
                         np.array(true_sphere(t, s.center_px)["directions"]))
         print(f"pinhole, rim reflections, sphere {s.id}: mean {np.nanmean(err):.3f}°, "
               f"max {np.nanmax(err):.3f}°")
-        assert np.nanmean(err) <= 0.35 and np.nanmax(err) <= 1.0
+        assert np.nanmean(err) <= 0.3 and np.nanmax(err) <= 0.75
