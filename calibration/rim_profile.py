@@ -15,9 +15,11 @@ Along each ray the profile is fitted by least squares with the blurred model
 
 (``a``, ``b`` linear per ray, ``r`` per ray, σ shared), and compared with a blurred step
 (``S = 0``). Tying the ramp's amplitude to ``b − a`` makes the edge all but independent of
-the blur σ, which a free amplitude would trade against it. Where the Fresnel model does
-not fit markedly better than the step (a dark background, a matte rim, the simulator's
-default spheres), the rim stays the steepest edge.
+the blur σ, which a free amplitude would trade against it. Where the step fits better (a
+matte rim, the simulator's default spheres) or the background is not brighter than the
+body, the rim stays the steepest edge. Beyond a blur of about a tenth of the radius the two
+profiles cannot be told apart (r 20 px, σ 2 px: residual ratios of 1.05 for both); the
+Fresnel fit of a step then reads +0.3 px, the steepest edge of such a narrow ramp −0.05 px.
 """
 
 from __future__ import annotations
