@@ -191,6 +191,19 @@ def test_acceptance_near_dome_four_spheres(tmp_path_factory, tmp_path):
 
 
 @pytest.mark.slow
+def test_near_dome_with_rim_reflections(tmp_path_factory, tmp_path):
+    """The near-dome acceptance scene with the spheres mirroring the lit plane: every rim is
+    read as a Fresnel ramp and the acceptance figures hold. Measured: positions RMS 0.60 %,
+    max 0.83 % of R; light field RMS 0.056°, max 0.119°; per-sphere directions 0.08° mean,
+    0.23° max. With the steepest edge (radii −0.44 px): positions 0.84 % / 1.32 %, light
+    field 0.45° / 0.85°, beyond the 0.3° / 0.75° acceptance."""
+    folder = scene(tmp_path_factory, size_px=(1024, 1024), lights="49", spheres=4,
+                   sphere_diameter_px=150.0, near_radius=3.0, sphere_reflections=True)
+    res = _check_near(folder, tmp_path)
+    assert [s.rim for s in res.spheres] == ["fresnel"] * 4
+
+
+@pytest.mark.slow
 def test_flat_field_from_white_regions_is_wired_in(tmp_path_factory):
     """Near dome, vignetting, ±15 % LED gains, white patches given as --white-region: the
     flat-field fit (calibration.flatfield, tested with its own module) replaces the
