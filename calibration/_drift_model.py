@@ -309,9 +309,9 @@ def reseed_with_model(crops: list[np.ndarray], shifts_px: np.ndarray, directions
     off, kept that error when 20 % was asked). A smaller gain would also move a 10° frame
     that scores 0.936 against 0.930 at a start 1.7 px off, but it moves frames of the
     multi-material scene by 2-10 px (0.95 against 0.94 on a stationary stack). It all
-    runs on 2× reduced crops (``cv2.pyrDown``, which also
-    stands for a blur; ``erode_px`` is in full-resolution pixels): a quarter of the cost,
-    starts within ~0.5 px, which the refinement needs no better.
+    runs on 2× reduced crops (``cv2.pyrDown``, which also stands for a blur; ``erode_px``
+    is in full-resolution pixels): a quarter of the cost, starts within ~0.5 px, which the
+    refinement needs no better.
 
     Returns
     -------

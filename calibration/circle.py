@@ -111,6 +111,17 @@ def fit_circle(points_px: np.ndarray, *, huber_px: float = 0.5, reject_sigma: fl
     return CircleFit((float(cu), float(cv)), float(r), rms, csig, rsig, int(k), inl)
 
 
+def ray_grid(n_rays: int, radius_px: float, angles_rad: np.ndarray | None = None,
+             ray_radii_px: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(angles, radii) of the rays an edge search casts: ``angles_rad`` or ``n_rays`` even
+    angles from +u (towards +v), each searched about ``ray_radii_px`` or ``radius_px``."""
+    ang = (np.linspace(0.0, 2 * np.pi, n_rays, endpoint=False) if angles_rad is None
+           else np.asarray(angles_rad, np.float64))
+    base = (np.full(len(ang), float(radius_px)) if ray_radii_px is None
+            else np.asarray(ray_radii_px, np.float64))
+    return ang, base
+
+
 def radial_edge_points(image: np.ndarray, center_px, radius_px: float, *, n_rays: int = 180,
                        search: float = 0.15, step_px: float = 0.25, exclude=None,
                        angles_rad: np.ndarray | None = None,
@@ -136,10 +147,7 @@ def radial_edge_points(image: np.ndarray, center_px, radius_px: float, *, n_rays
     points : (K, 2) edge points (u, v); strength : (K,) |gradient| at each point.
     """
     img = np.asarray(image, dtype=np.float64)
-    ang = (np.linspace(0.0, 2 * np.pi, n_rays, endpoint=False) if angles_rad is None
-           else np.asarray(angles_rad, np.float64))
-    base = (np.full(len(ang), float(radius_px)) if ray_radii_px is None
-            else np.asarray(ray_radii_px, np.float64))
+    ang, base = ray_grid(n_rays, radius_px, angles_rad, ray_radii_px)
     offsets = np.arange(-radius_px * search, radius_px * search + step_px, step_px)
     rho = base[:, None] + offsets[None, :]
     cu, cv = float(center_px[0]), float(center_px[1])

@@ -13,7 +13,7 @@ from calibration.reflection import (
     sphere_normals,
 )
 from calibration.scan import StackScan
-from calibration.silhouette import rim_radii_on_rays, sphere_cones
+from calibration.silhouette import cone_outline_px, sphere_cones
 from calibration.spheres import Sphere
 from rtiacq.core.geometry import image_centre_px
 
@@ -50,19 +50,9 @@ def sphere_highlights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray
     return [find_highlights(scan, s, offsets_px=offs if np.any(offs) else None,
                             max_tilt_deg=search_tilt_deg(s, opt.max_tilt_deg, f_px,
                                                          scan.size_px),
-                            outline_px=None if cone is None else _outline(
-                                cone, s, f_px, scan.size_px))
+                            outline_px=None if cone is None else cone_outline_px(
+                                cone, s, scan.size_px, f_px, n=180))
             for s, offs, cone in zip(spheres, per, fitted, strict=True)]
-
-
-def _outline(cone, sphere: Sphere, f_px: float, size_px: tuple[int, int],
-             n: int = 180) -> np.ndarray | None:
-    """The cone's rim as distances from the circle's centre at ``n`` even angles (None
-    where a ray misses it: the circle's centre is not inside)."""
-    ang = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
-    radii = rim_radii_on_rays(cone, sphere.center_px, ang, size_px, f_px,
-                              3.0 * sphere.radius_px)
-    return radii if np.isfinite(radii).all() else None
 
 
 def sphere_directions(spheres: list[Sphere], all_hl: list[list[Highlight]], shifts: np.ndarray,

@@ -10,6 +10,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from calibration.silhouette import cone_outline_px, sphere_cones
+from calibration.spheres import crop_box
 from rtiacq.core.imageio import write_image
 
 _SUB = 16  # fixed-point shift for sub-pixel drawing
@@ -27,22 +29,16 @@ def overlay_inputs(scan, spheres, f_px: float | None, cones: dict) -> dict:
     """{sphere id: (the stack's max over its crop, the crop's origin (u0, v0), the rim used
     as (K, 2) points or None for the circle)}: with a pinhole camera the rim is the cone's
     outline (``cones``: the cache of :func:`calibration.silhouette.sphere_cones`)."""
-    from calibration.silhouette import rim_radii_on_rays, sphere_cones
-    from calibration.spheres import crop_box
-
     fitted = sphere_cones(scan, spheres, f_px, cache=cones) or [None] * len(spheres)
     out = {}
     for s, cone in zip(spheres, fitted, strict=True):
+        rr = None if cone is None else cone_outline_px(cone, s, scan.size_px, f_px)
         outline = None
-        if cone is not None:
-            ang = np.linspace(0.0, 2 * np.pi, 360, endpoint=False)
-            rr = rim_radii_on_rays(cone, s.center_px, ang, scan.size_px, f_px,
-                                   3.0 * s.radius_px)
-            if np.isfinite(rr).all():
-                outline = np.column_stack([s.center_px[0] + np.cos(ang) * rr,
-                                           s.center_px[1] + np.sin(ang) * rr])
-        reach = s.radius_px if outline is None else float(
-            np.max(np.hypot(*(outline - np.asarray(s.center_px)).T)))
+        if rr is not None:
+            ang = np.linspace(0.0, 2 * np.pi, len(rr), endpoint=False)
+            outline = np.column_stack([s.center_px[0] + np.cos(ang) * rr,
+                                       s.center_px[1] + np.sin(ang) * rr])
+        reach = s.radius_px if rr is None else float(rr.max())
         box = crop_box(s.center_px, reach, scan.size_px, margin=1.2)
         out[s.id] = (scan.crop_stack(box).max(axis=0), (box[0], box[1]), outline)
     return out
@@ -106,8 +102,6 @@ def light_map(directions: np.ndarray, uncertainty_deg: np.ndarray, *, size: int 
 
 def write_report(res, folder: str | os.PathLike, *, scan=None) -> None:
     """``sphere_K.png`` per sphere and ``lightmap.png`` into ``folder``."""
-    from calibration.spheres import crop_box
-
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     crops = getattr(res, "overlays", None) or {}

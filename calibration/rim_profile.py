@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage, optimize
 
-from calibration.circle import CircleFit, fit_circle
+from calibration.circle import CircleFit, fit_circle, ray_grid
 
 SIGMA_RANGE_PX = (0.3, 6.0)
 FINE_PX = 0.05
@@ -138,9 +138,8 @@ def rim_model(image: np.ndarray, center_px, radius_px: float, *, n_rays: int = 1
     the body's level (else the step, unfitted: a dark or a brighter-than-background body
     has no ramp to fit)."""
     rho, radii = _window(radius_px, None)
-    ang = np.linspace(0.0, 2 * np.pi, n_rays, endpoint=False)
-    prof, keep = _sample(image, center_px, ang, np.full(n_rays, float(radius_px)),
-                         rho - radius_px, exclude)
+    prof, keep = _sample(image, center_px, *ray_grid(n_rays, radius_px), rho - radius_px,
+                         exclude)
     prof = prof[keep]
     if len(prof) < n_rays // 2:
         return RimModel("edge", float("nan"), float("nan"), float("nan"))
@@ -174,35 +173,33 @@ def fresnel_edge_points(image: np.ndarray, center_px, radius_px: float, *,
     points : (K, 2) rim points (u, v) in the image's pixels; sigma_px : the blur used
     (the best in :data:`SIGMA_RANGE_PX` unless given).
     """
-    ang = (np.linspace(0.0, 2 * np.pi, n_rays, endpoint=False) if angles_rad is None
-           else np.asarray(angles_rad, np.float64))
-    base = (np.full(len(ang), float(radius_px)) if ray_radii_px is None
-            else np.asarray(ray_radii_px, np.float64))
+    ang, base = ray_grid(n_rays, radius_px, angles_rad, ray_radii_px)
     rho, radii = _window(radius_px, half_px)
     prof, keep = _sample(image, center_px, ang, base, rho - radius_px, exclude)
     sigmas = None if sigma_px is None else (sigma_px,)
     _score, sigma, res = _best_sigma(prof[keep], rho, radii, True, sigmas)
-    k, delta, _least = _ray_minima(res)
+    k, delta, _least, inner = _ray_minima(res)
     r = base[keep] + (radii[k] - radius_px) + delta * STEP_PX
     a = ang[keep]
     pts = np.column_stack([center_px[0] + np.cos(a) * r, center_px[1] + np.sin(a) * r])
-    inner = (np.argmin(res, axis=1) > 0) & (np.argmin(res, axis=1) < len(radii) - 1)
     return pts[inner], sigma
 
 
-def _ray_minima(res: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _ray_minima(res: np.ndarray) -> tuple[np.ndarray, ...]:
     """Each ray's least residual over the candidate radii, between the grid's nodes: the
-    node k, the offset (in steps, |δ| ≤ 1) and the value of the parabola through k − 1, k,
+    node k, the offset (in steps, |δ| ≤ 1), the value of the parabola through k − 1, k,
     k + 1 (the nodes alone would make the score jump with where the rim falls between
-    them)."""
-    k = np.clip(np.argmin(res, axis=1), 1, res.shape[1] - 2)
+    them), and whether the least node is inside the grid (not at either end)."""
+    at = np.argmin(res, axis=1)
+    k = np.clip(at, 1, res.shape[1] - 2)
     i = np.arange(len(res))
     lo, mid, hi = res[i, k - 1], res[i, k], res[i, k + 1]
     den = lo - 2.0 * mid + hi
     safe = np.where(den > 0, den, 1.0)
     delta = np.clip(np.where(den > 0, 0.5 * (lo - hi) / safe, 0.0), -1.0, 1.0)
     least = np.where(den > 0, mid - (lo - hi) ** 2 / (8.0 * safe), mid)
-    return k, delta, np.maximum(np.minimum(least, mid), 0.0)
+    return (k, delta, np.maximum(np.minimum(least, mid), 0.0),
+            (at > 0) & (at < res.shape[1] - 1))
 
 
 def fresnel_rim(image: np.ndarray, center_px, radius_px: float, *, n_rays: int = 360,

@@ -72,6 +72,16 @@ def rim_radii_on_rays(cone: SphereCone, from_px, angles_rad: np.ndarray,
     return np.where(found, 0.5 * (lo + hi), np.nan)
 
 
+def cone_outline_px(cone: SphereCone, sphere: Sphere, size_px: tuple[int, int], f_px: float,
+                    n: int = 360) -> np.ndarray | None:
+    """The cone's rim as distances (px) from the circle's centre at ``n`` even angles from
+    +u (towards +v); None where a ray misses it (the circle's centre is not inside)."""
+    ang = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    radii = rim_radii_on_rays(cone, sphere.center_px, ang, size_px, f_px,
+                              3.0 * sphere.radius_px)
+    return radii if np.isfinite(radii).all() else None
+
+
 # searches near the rim each cone predicts, ±15 % of the radius, before the last one (±4 %):
 # a 24 mm lens's corner sphere (rim elongated 1.4×) settles in four
 _MAX_FOLLOW = 8
@@ -125,7 +135,8 @@ def _cone_on(img: np.ndarray, excl, c, sphere: Sphere, origin, search: float,
 
 def sphere_cone(scan: StackScan, sphere: Sphere, f_px: float, *,
                 n_rays: int = 360) -> SphereCone | None:
-    """The cone of ``sphere`` from the rim in the stack median (rays from the fitted
+    """The cone of ``sphere`` from its rim in the images of
+    :func:`calibration.spheres.rim_images`, chosen as the circle is (rays from the fitted
     circle's centre, searched first only as far as the elongation expected at the sphere's
     off-axis angle, plus 5 %: the cast shadow and the highlights lie beyond; then near the
     rim each cone predicts)."""
