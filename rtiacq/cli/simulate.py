@@ -56,7 +56,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--white", default="none", help="patches, strip or none (default)")
     p.add_argument("--format", default="jpg", help="jpg (default), png16 or tiff16")
     p.add_argument("--perspective", type=float, default=None, metavar="FOCAL_MM",
-                   help="perspective camera of this focal length (default orthographic)")
+                   help="perspective camera of this focal length (default orthographic); "
+                   "JPEG and PNG frames state it in EXIF, as a camera does")
     p.add_argument("--sensor-mm", type=float, default=36.0)
     p.add_argument("--led-mm", type=float, default=5.0, help="LED disc diameter (default 5)")
     p.add_argument("--led-spread", type=float, default=0.0, metavar="PCT",

@@ -77,3 +77,21 @@ def lens_mm(path: str | os.PathLike) -> tuple[float, float] | None:
     if not (focal > 0 and res > 0 and unit and width):
         return None
     return focal, float(width) / res * unit
+
+
+def lens_exif(focal_mm: float, sensor_width_mm: float, width_px: int) -> bytes:
+    """An EXIF block (``Exif\\0\\0`` + TIFF structure) stating the lens as cameras do.
+
+    ``FocalLength`` in mm and ``FocalPlaneXResolution`` in px per mm (unit 4), so that
+    :func:`lens_mm` reads back ``(focal_mm, sensor_width_mm)`` for a ``width_px`` wide image.
+    """
+    from PIL import Image
+    from PIL.TiffImagePlugin import IFDRational
+
+    exif = Image.Exif()
+    exif.get_ifd(0x8769).update({
+        37386: IFDRational(round(focal_mm * 1000), 1000),
+        41486: IFDRational(round(width_px / sensor_width_mm * 1e6), 1000000),
+        41488: 4,
+    })
+    return exif.tobytes()

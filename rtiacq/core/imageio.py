@@ -316,8 +316,29 @@ def read_float(path: str | os.PathLike, *, space: str = "linear",
 
 # ---------------------------------------------------------------- writing
 
+def embed_exif(encoded: bytes, ext: str, exif: bytes) -> bytes:
+    """An encoded JPEG or PNG with an EXIF block (``Exif\\0\\0`` + TIFF data) put in.
+
+    JPEG: an APP1 segment after SOI; PNG: an ``eXIf`` chunk after IHDR.
+    """
+    import struct
+    import zlib
+
+    if ext in (".jpg", ".jpeg"):
+        if len(exif) + 2 > 0xFFFF:
+            raise ValueError("EXIF block too large for one APP1 segment")
+        return encoded[:2] + b"\xff\xe1" + struct.pack(">H", len(exif) + 2) + exif + encoded[2:]
+    if ext == ".png":
+        body = exif[6:] if exif.startswith(b"Exif\0\0") else exif
+        chunk = (struct.pack(">I", len(body)) + b"eXIf" + body
+                 + struct.pack(">I", zlib.crc32(b"eXIf" + body) & 0xFFFFFFFF))
+        end_ihdr = 8 + 8 + 13 + 4  # signature, IHDR length/type, IHDR data, CRC
+        return encoded[:end_ihdr] + chunk + encoded[end_ihdr:]
+    raise ValueError(f"EXIF can be embedded in JPEG and PNG, not {ext}")
+
+
 def write_image(path: str | os.PathLike, rgb: np.ndarray, *, bits: int = 8,
-                quality: int = 95) -> None:
+                quality: int = 95, exif: bytes | None = None) -> None:
     """Write an RGB image atomically (.jpg, .png, .tif).
 
     Parameters
@@ -332,6 +353,8 @@ def write_image(path: str | os.PathLike, rgb: np.ndarray, *, bits: int = 8,
         Depth for float input.
     quality : int
         JPEG quality 0–100.
+    exif : bytes, optional
+        An EXIF block to embed (JPEG and PNG; see :func:`embed_exif`).
     """
     import cv2
 
@@ -362,4 +385,5 @@ def write_image(path: str | os.PathLike, rgb: np.ndarray, *, bits: int = 8,
     ok, buf = cv2.imencode(ext, a, params)
     if not ok:
         raise InputError("OpenCV could not encode the image", path=p)
-    write_bytes_atomic(p, buf.tobytes())
+    data = buf.tobytes()
+    write_bytes_atomic(p, data if exif is None else embed_exif(data, ext, exif))

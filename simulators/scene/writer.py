@@ -11,6 +11,7 @@ import numpy as np
 
 from rtiacq.core.atomic import atomic_dir
 from rtiacq.core.colour import linear_to_srgb
+from rtiacq.core.imagefacts import lens_exif
 from rtiacq.core.imageio import write_image
 from rtiacq.core.jsonio import write_json
 from rtiacq.core.lightfield import write_lightfield
@@ -45,6 +46,15 @@ def encode_frame(img: np.ndarray, fmt: str) -> np.ndarray:
 
 def _normals_png(n: np.ndarray) -> np.ndarray:
     return np.rint((np.clip(n, -1, 1) + 1.0) / 2.0 * 65535.0).astype(np.uint16)
+
+
+def _lens_exif(scene: Scene, config: SceneConfig) -> bytes | None:
+    """The perspective camera's lens as a camera's EXIF states it (focal length and
+    focal-plane resolution), for JPEG and PNG frames; None for the orthographic camera and
+    for TIFF (give ``--focal`` and ``--sensor-width`` to calibrate those)."""
+    if scene.pinhole is None or config.format == "tiff16":
+        return None
+    return lens_exif(config.focal_mm, config.sensor_mm, scene.size_px[0])
 
 
 def write_truth_arrays(scene: Scene, truth_dir: Path) -> None:
@@ -90,10 +100,11 @@ def simulate(config: SceneConfig, out_dir: str | os.PathLike, *,
         items: Iterable[int] = range(scene.n_frames)
         if progress is not None:
             items = progress(items, scene.n_frames, "rendering")
+        exif = _lens_exif(scene, config)
         for i in items:
             img, lit = render_frame_with_mask(scene, i)
             write_image(frames / names[i], encode_frame(img, config.format),
-                        quality=config.jpeg_quality)
+                        quality=config.jpeg_quality, exif=exif)
             write_image(shadow / (Path(names[i]).stem + ".png"),
                         np.where(lit, np.uint8(255), np.uint8(0)))
         write_lp(tmp / "lights.lp", names, scene.leds.directions)

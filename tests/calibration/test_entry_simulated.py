@@ -287,29 +287,18 @@ def test_wide_lens_corner_spheres_follow_the_elongated_rim(tmp_path_factory):
 
 @pytest.mark.parametrize("focal_mm, mean_deg, max_deg", [(100.0, 0.3, 1.0), (50.0, 0.3, 1.0), (35.0, 0.3, 1.0)])
 def test_perspective_from_exif(tmp_path_factory, tmp_path, focal_mm, mean_deg, max_deg):
-    """Frames whose EXIF gives the focal length and focal-plane resolution get the pinhole
-    reflection without any option, each sphere placed by the cone fitted to its rim rays
-    (off axis the rim is an ellipse: a circle reads the sphere's direction and size wrong).
+    """Frames whose EXIF gives the focal length and focal-plane resolution (the simulator
+    writes them, as a camera does) get the pinhole reflection without any option, each
+    sphere placed by the cone fitted to its rim rays (off axis the rim is an ellipse: a
+    circle reads the sphere's direction and size wrong).
     384 px, two 80 px spheres in the corners, 49 directional lights, 36 mm sensor.
     Measured per sphere, mean / max: 100 mm (20° field): 0.12° / 0.28° (circle: 0.23° /
     0.80°; orthographic ``--focal 0``: 8.1° / 12.9°); 50 mm (40° field): 0.13° / 0.32°
     (circle: 5.0° / 14°; with a search disc not widened off axis 0.47° / 5.2°, the 10°
     lights' highlights on the far side clipped by ~1 px); 35 mm (54° field): 0.13° / 0.35°."""
-    import shutil
-
-    from PIL import Image
-
     folder = scene(tmp_path_factory, size_px=(384, 384), lights="49", spheres=2,
                    sphere_diameter_px=80, focal_mm=focal_mm)
-    shots = tmp_path / "shots"
-    shots.mkdir()
-    for p in sorted((folder / "frames").glob("*.jpg")):
-        exif = Image.Exif()
-        ifd = exif.get_ifd(0x8769)
-        ifd[37386], ifd[41486], ifd[41488] = focal_mm, 384 / 36.0, 4  # mm, px/mm, unit mm
-        with Image.open(p) as im:
-            im.save(shots / p.name, quality=97, exif=exif)
-    shutil.copy(folder / "lights.lp", shots / "lights.lp")
+    shots = folder / "frames"
     t = truth(folder)
     errs = {}
     for label, focal in (("exif", None), ("orthographic", 0)):

@@ -59,3 +59,28 @@ def test_lens_from_exif(tmp_path, shared_data):
     marble = shared_data / "simplertidome" / "marble_one_sphere" / "006_00_capt0000.jpg"
     focal, sensor = lens_mm(marble)
     assert focal == 50.0 and sensor == pytest.approx(22.99, abs=0.01)
+
+
+@pytest.mark.parametrize("ext", [".jpg", ".png"])
+def test_lens_exif_embedded_reads_back_and_leaves_pixels(tmp_path, ext):
+    from rtiacq.core.imagefacts import lens_exif, lens_mm
+    from rtiacq.core.imageio import read_image, write_image
+
+    rgb = np.random.default_rng(1).integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    plain, tagged = tmp_path / f"plain{ext}", tmp_path / f"tagged{ext}"
+    write_image(plain, rgb)
+    write_image(tagged, rgb, exif=lens_exif(35.0, 23.5, 64))
+    assert lens_mm(plain) is None
+    focal, sensor = lens_mm(tagged)
+    assert focal == pytest.approx(35.0, abs=1e-6) and sensor == pytest.approx(23.5, rel=1e-6)
+    np.testing.assert_array_equal(read_image(tagged).pixels, read_image(plain).pixels)
+
+
+def test_exif_not_embedded_in_tiff(tmp_path):
+    from rtiacq.core.imagefacts import lens_exif
+    from rtiacq.core.imageio import write_image
+
+    with pytest.raises(ValueError, match="JPEG and PNG"):
+        write_image(tmp_path / "a.tif", np.zeros((4, 4, 3), np.uint16),
+                    exif=lens_exif(35.0, 23.5, 4))
+    assert not (tmp_path / "a.tif").exists()

@@ -78,3 +78,19 @@ def test_perspective_highlights_and_mirror_law():
             u = p[0] * s_ / 0.1 + 127.5
             vpx = -p[1] * s_ / 0.1 + 127.5
             np.testing.assert_allclose(s["highlights_px"][i], [u, vpx], atol=1e-6)
+
+
+def test_perspective_frames_state_the_lens_in_exif(tmp_path):
+    """As a camera does: calibration then takes the pinhole without --focal."""
+    from rtiacq.core.imagefacts import lens_mm
+    from simulators.scene import simulate
+
+    for fmt, focal, lens in (("jpg", 35.0, (35.0, 23.5)), ("png16", 50.0, (50.0, 23.5)),
+                             ("jpg", None, None), ("tiff16", 35.0, None)):
+        out = tmp_path / f"{fmt}_{focal}"
+        simulate(SceneConfig(size_px=(96, 64), lights=2, spheres=0, focal_mm=focal,
+                             sensor_mm=23.5, format=fmt, noise=False), out)
+        got = [lens_mm(p) for p in sorted((out / "frames").iterdir())]
+        assert len(got) == 2
+        for g in got:
+            assert (g is None) if lens is None else np.allclose(g, lens, rtol=1e-6)
