@@ -51,6 +51,12 @@ def stack_median(stack: np.ndarray, *, rows: int = 64) -> np.ndarray:
     return out
 
 
+#: spots kept per frame (the largest), and the link distances of a trail (fractions of the
+#: frame's larger side)
+_SPOTS_PER_FRAME = 24
+_LINK_FRACTIONS = (0.02, 0.05, 0.12)
+
+
 def _spots(reduced: np.ndarray, med: np.ndarray, *, max_area: int) -> np.ndarray:
     """(K, 3) spot centroids (u, v, frame) in reduced coordinates."""
     eps = 0.02 * max(float(np.percentile(reduced.max(axis=0), 99.5)), 1e-4)
@@ -66,11 +72,40 @@ def _spots(reduced: np.ndarray, med: np.ndarray, *, max_area: int) -> np.ndarray
         if n <= 1:
             continue
         areas = stats[1:, cv2.CC_STAT_AREA]
-        order = np.argsort(-areas)[:12]
-        for k in order:
-            if areas[k] <= max_area:
-                out.append((cents[k + 1][0], cents[k + 1][1], i))
+        # the largest spots small enough to be a highlight: a glossy relief's glints must
+        # not crowd the spheres' highlights out (and areas above max_area are not spots)
+        small = np.flatnonzero(areas <= max_area)
+        for k in small[np.argsort(-areas[small])][:_SPOTS_PER_FRAME]:
+            out.append((cents[k + 1][0], cents[k + 1][1], i))
     return np.asarray(out, dtype=np.float64).reshape(-1, 3)
+
+
+def _trails(spots: np.ndarray, shape: tuple[int, int]) -> list[np.ndarray]:
+    """Groups of spots that may be one sphere's highlight trail, linked at several distances.
+
+    Few lights on a large sphere leave highlights far apart, so a trail linked at 2 % of
+    the frame breaks up; linked at 5 % and 12 % it holds together (and may take in a
+    neighbour's glints: the circle search and the checks after it sort that out).
+    """
+    h, w = shape
+    iu = np.clip(np.round(spots[:, 0]).astype(int), 0, w - 1)
+    iv = np.clip(np.round(spots[:, 1]).astype(int), 0, h - 1)
+    groups: list[np.ndarray] = []
+    seen: set[bytes] = set()
+    for frac in _LINK_FRACTIONS:
+        link = max(3, int(round(frac * max(h, w))))
+        acc = np.zeros((h, w), np.uint8)
+        acc[iv, iu] = 1
+        acc = cv2.dilate(acc, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * link + 1,) * 2))
+        ncl, lab = cv2.connectedComponents(acc, connectivity=8)
+        labels = lab[iv, iu]
+        for k in range(1, ncl):
+            member = labels == k
+            key = np.packbits(member).tobytes()
+            if key not in seen:  # the same group at a longer link: searched once
+                seen.add(key)
+                groups.append(spots[member])
+    return groups
 
 
 def _radial_grad_maps(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -170,20 +205,11 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0,
         spots = _spots(red, med, max_area=max(9, int(0.002 * h * w)))
     if len(spots) == 0:
         return []
-    link = max(3, int(round(0.02 * max(h, w))))
-    acc = np.zeros((h, w), np.uint8)
-    iu = np.clip(np.round(spots[:, 0]).astype(int), 0, w - 1)
-    iv = np.clip(np.round(spots[:, 1]).astype(int), 0, h - 1)
-    acc[iv, iu] = 1
-    acc = cv2.dilate(acc, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * link + 1,) * 2))
-    ncl, lab = cv2.connectedComponents(acc, connectivity=8)
-    labels = lab[iv, iu]
     eps = 0.01 * max(float(np.percentile(mx, 99.5)), 1e-4)
     maps = [_radial_grad_maps(np.log(mx + eps)), _radial_grad_maps(np.log(med + eps))]
     found = []
     min_frames = max(4, int(np.ceil(0.25 * n)))
-    for k in range(1, ncl):
-        sel = spots[labels == k]
+    for sel in _trails(spots, (h, w)):
         frames = np.unique(sel[:, 2])
         if len(frames) < min_frames or len(sel) > 8 * len(frames):
             continue
@@ -205,7 +231,8 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0,
         if compact > 3:
             continue
         full = scan.to_full(centre)
-        found.append(((float(full[0]), float(full[1])), float(radius * s), score * len(frames)))
+        found.append(((float(full[0]), float(full[1])), float(radius * s),
+                      score * frames_inside))
     found.sort(key=lambda t: -t[2])
     # drop overlapping candidates
     keep: list = []
