@@ -172,3 +172,24 @@ def test_rim_reflections_under_a_pinhole(tmp_path_factory):
         print(f"pinhole, rim reflections, sphere {s.id}: mean {np.nanmean(err):.3f}°, "
               f"max {np.nanmax(err):.3f}°")
         assert np.nanmean(err) <= 0.3 and np.nanmax(err) <= 0.75
+
+
+def test_every_sphere_found_with_few_lights_beside_a_metal_relief(tmp_path_factory):
+    """24 lights on 128 px spheres leave highlights ~20-30 px apart, so a trail linked at 2 %
+    of the frame breaks into groups of 3-8 frames; and the metal relief's glints outnumber
+    the spheres' highlights in a frame. Measured before the trails were linked at several
+    distances: two of the three spheres (gold: one). The rims against a metal base plane are
+    read ~0.3 px off (its glints clip the max image and darken or brighten the median
+    frame by frame): lights 0.56° / 1.05° mean / max (0.09° / 0.16° on stone)."""
+    folder = scene(tmp_path_factory, size_px=(512, 512), lights=24, spheres=3,
+                   sphere_diameter_px=128, material="metal", seed=566)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions(align="off"))
+    assert len(res.spheres) == 3
+    for s in res.spheres:
+        ts = true_sphere(t, s.center_px)
+        assert np.hypot(*np.subtract(s.center_px, ts["center_px"])) < 0.5
+        assert abs(s.radius_px - ts["radius_px"]) < 0.5
+    err = angle_deg(res.lights.directions,
+                    np.array([led["direction"] for led in t["lights"]["leds"]]))
+    assert err.mean() <= 0.8 and err.max() <= 1.5
