@@ -168,7 +168,9 @@ def radial_edge_points(image: np.ndarray, center_px, radius_px: float, *, n_rays
     rr = rho[idx, k] + delta * step_px
     pts = np.column_stack([cu + np.cos(ang) * rr, cv + np.sin(ang) * rr])
     strength = g0
-    keep = (k > 1) & (k < rho.shape[1] - 2)
+    # a maximum on the first or last sample left is the window's end, not an edge (the
+    # profile still rises there: the edge lies outside the window)
+    keep = (k > 2) & (k < rho.shape[1] - 3)
     if exclude is not None:
         iu = np.clip(np.round(pts[:, 0]).astype(int), 0, img.shape[1] - 1)
         iv = np.clip(np.round(pts[:, 1]).astype(int), 0, img.shape[0] - 1)

@@ -51,9 +51,10 @@ def stack_median(stack: np.ndarray, *, rows: int = 64) -> np.ndarray:
     return out
 
 
-#: spots kept per frame (the largest), and the link distances of a trail (fractions of the
-#: frame's larger side)
+#: spots kept per frame (the strongest, down to a fraction of the strongest one's summed
+#: excess), and the link distances of a trail (fractions of the frame's larger side)
 _SPOTS_PER_FRAME = 24
+_SPOT_MASS_FRACTION = 0.05
 _LINK_FRACTIONS = (0.02, 0.05, 0.12)
 
 
@@ -68,16 +69,29 @@ def _spots(reduced: np.ndarray, med: np.ndarray, *, max_area: int) -> np.ndarray
         if top <= eps:
             continue
         mask = ((d > 0.4 * top) & (y > 10.0 * med + eps)).astype(np.uint8)
-        n, _lab, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        n, lab, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
         if n <= 1:
             continue
+        # the strongest spots small enough to be a highlight, by their excess summed over
+        # the spot: a glossy relief's glints must not crowd the spheres' highlights out,
+        # and the faint specks of a textured background (paper, felt) that pass the
+        # threshold in a frame without a strong highlight must not spread a trail
         areas = stats[1:, cv2.CC_STAT_AREA]
-        # the largest spots small enough to be a highlight: a glossy relief's glints must
-        # not crowd the spheres' highlights out (and areas above max_area are not spots)
+        mass = np.bincount(lab.ravel(), weights=d.ravel(), minlength=n)[1:]
         small = np.flatnonzero(areas <= max_area)
-        for k in small[np.argsort(-areas[small])][:_SPOTS_PER_FRAME]:
+        if small.size == 0:
+            continue
+        small = small[mass[small] >= _SPOT_MASS_FRACTION * mass[small].max()]
+        for k in small[np.argsort(-mass[small])][:_SPOTS_PER_FRAME]:
             out.append((cents[k + 1][0], cents[k + 1][1], i))
     return np.asarray(out, dtype=np.float64).reshape(-1, 3)
+
+
+def _weighted_quantile(x: np.ndarray, weight: np.ndarray, q: float) -> float:
+    """The value below which a fraction ``q`` of the total weight lies."""
+    order = np.argsort(x)
+    cum = np.cumsum(weight[order])
+    return float(x[order][np.searchsorted(cum, q * cum[-1])])
 
 
 def _trails(spots: np.ndarray, shape: tuple[int, int]) -> list[np.ndarray]:
@@ -118,7 +132,18 @@ def _radial_grad_maps(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _circle_scores(maps, centres: np.ndarray, radii: np.ndarray, n_ang: int = 72) -> np.ndarray:
-    """Score (C, R): mean over angles of the clipped radial gradient magnitude."""
+    """Score (C, R): mean over angles of the clipped radial gradient magnitude, plus a
+    tie-break of at most 0.01.
+
+    The clip (at the frame's 99th-percentile gradient) keeps one glint's edge from making a
+    circle; but a small sphere's whole rim is above it, and so are the highlight spots that
+    fill its disc in the max image: circles inside the rim or a few px off it then tie with
+    it (the search drifted along such a tie 9 px off a 40 px sphere, or settled on a
+    circle through the spots). The tie-break is the rim's consistency: in each of 8
+    sectors the signed radial gradient keeps one sign along a rim (dark inside, or bright
+    inside; the sign may change between sectors, against a background partly darker and
+    partly brighter than the sphere) and cancels across spots: |sum| / sum of |values|.
+    """
     ang = np.linspace(0, 2 * np.pi, n_ang, endpoint=False)
     ca, sa = np.cos(ang), np.sin(ang)
     uu = centres[:, 0, None, None] + radii[None, :, None] * ca[None, None, :]
@@ -126,11 +151,15 @@ def _circle_scores(maps, centres: np.ndarray, radii: np.ndarray, n_ang: int = 72
     best = None
     mu = uu.reshape(-1, n_ang).astype(np.float32)
     mv = vv.reshape(-1, n_ang).astype(np.float32)
+    sectors = 8 if n_ang % 8 == 0 else 1
     for gx, gy in maps:
         sx = cv2.remap(gx, mu, mv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         sy = cv2.remap(gy, mu, mv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        rad = np.abs(sx.reshape(uu.shape) * ca + sy.reshape(uu.shape) * sa)
-        s = np.clip(rad, 0, 1).mean(axis=2)
+        signed = sx.reshape(uu.shape) * ca + sy.reshape(uu.shape) * sa
+        by_sector = signed.reshape(*uu.shape[:2], sectors, -1)
+        consistency = (np.abs(by_sector.sum(axis=3))
+                       / (np.abs(by_sector).sum(axis=3) + 1e-9)).mean(axis=2)
+        s = np.clip(np.abs(signed), 0, 1).mean(axis=2) + 0.01 * consistency
         best = s if best is None else np.maximum(best, s)
     return best
 
@@ -214,8 +243,13 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0,
         if len(frames) < min_frames or len(sel) > 8 * len(frames):
             continue
         pts = sel[:, :2]
-        c0 = np.median(pts, axis=0)
-        extent = float(np.percentile(np.hypot(*(pts - c0).T), 90)) + 1.0
+        # each frame weighs one: a sphere leaves one spot a frame, and a frame of many
+        # glints (a glossy relief's, or an object's own) must not spread the trail
+        _f, inverse, count = np.unique(sel[:, 2], return_inverse=True, return_counts=True)
+        weight = 1.0 / count[inverse]
+        c0 = np.array([_weighted_quantile(pts[:, 0], weight, 0.5),
+                       _weighted_quantile(pts[:, 1], weight, 0.5)])
+        extent = _weighted_quantile(np.hypot(*(pts - c0).T), weight, 0.9) + 1.0
         r_lo = max(extent * 0.55, min_radius_px / s, 3.0)
         r_hi = min(max(extent / 0.3, 1.5 * r_lo), 0.3 * min(h, w))
         if r_hi <= r_lo:
@@ -343,14 +377,15 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
         if fits[0] is None and fits[1] is None:
             break
         best = prefer_silhouette(*fits)
+        chosen = 0 if best is fits[0] else 1
         c = np.array(best.center_px)
         r = best.radius_px
     if best is None:
         return Sphere(sphere_id, (float(center_px[0]), float(center_px[1])), float(radius_px),
                       kind, float("nan"), float("inf"), float("inf"), source, 0)
     # a glossy sphere's rim against a brighter background is a Fresnel ramp, not a step
-    rim, k = "edge", 0 if best is fits[0] else 1
-    fresnel = fresnel_rim(images[k], c, r, exclude=excludes[k])
+    rim = "edge"
+    fresnel = fresnel_rim(images[chosen], c, r, exclude=excludes[chosen])
     if fresnel is not None:
         best, rim = fresnel, "fresnel"
         c, r = np.array(best.center_px), best.radius_px

@@ -119,8 +119,11 @@ def test_write_stack_from_the_cli_applies_dark_and_intensity_once(tmp_path_facto
 def test_a_fit_of_a_calibrated_drifting_folder_uses_the_registered_frames(tmp_path_factory,
                                                                            tmp_path):
     """5 px drifts, 320 px: a PTM fitted from the calibrated folder reads the frames
-    registered. Measured PTM residual RMS: stationary 0.090, drifting registered 0.113,
-    drifting with ``--align off`` 0.203."""
+    registered. Measured PTM residual RMS: stationary 0.090, drifting registered 0.089,
+    drifting with ``--align off`` 0.111 (0.187 with the sphere detection before the trails
+    were weighed frame by frame). The smooth relief hides the misregistration itself (the
+    unregistered frames with the true lights: 0.093); what the residual shows is the lights'
+    error, highlights measured against one circle while the spheres move (12.6° mean)."""
     from rtiacq.pipeline import fit_folder
 
     cfg = dict(size_px=(320, 320), lights="49", spheres=2, sphere_diameter_px=60, seed=3)
@@ -135,4 +138,4 @@ def test_a_fit_of_a_calibrated_drifting_folder_uses_the_registered_frames(tmp_pa
         rms[label] = fit_folder(cal, "ptm", tmp_path / f"ptm_{label}").residual_rms
     print("PTM residual RMS: " + ", ".join(f"{k} {v:.4f}" for k, v in rms.items()))
     assert rms["registered"] <= 1.4 * rms["still"]
-    assert rms["unregistered"] >= 2.0 * rms["still"]
+    assert rms["unregistered"] >= 1.15 * rms["registered"]
