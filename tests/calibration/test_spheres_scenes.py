@@ -193,3 +193,23 @@ def test_every_sphere_found_with_few_lights_beside_a_metal_relief(tmp_path_facto
     err = angle_deg(res.lights.directions,
                     np.array([led["direction"] for led in t["lights"]["leds"]]))
     assert err.mean() <= 0.8 and err.max() <= 1.5
+
+
+def test_small_spheres_found_at_their_rim(tmp_path_factory):
+    """40 px spheres in a 512 px frame: every circle near the rim, and circles through the
+    highlight spots that fill the disc in the max image, reach the clipped edge score; the
+    rim's sign consistency breaks the tie. Measured before: radius 5.8 px short on all
+    three (a circle through the spots), lights 16° mean."""
+    folder = scene(tmp_path_factory, size_px=(512, 384), lights="49", spheres=3,
+                   sphere_diameter_px=40, material="wood", seed=24)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions(align="off"))
+    assert len(res.spheres) == 3
+    for s in res.spheres:
+        ts = true_sphere(t, s.center_px)
+        assert np.hypot(*np.subtract(s.center_px, ts["center_px"])) < 0.3
+        assert abs(s.radius_px - ts["radius_px"]) < 0.3
+    err = angle_deg(res.lights.directions,
+                    np.array([led["direction"] for led in t["lights"]["leds"]]))
+    print(f"40 px spheres: lights mean {err.mean():.2f}° max {err.max():.2f}°")
+    assert err.mean() <= 1.0 and err.max() <= 2.5
