@@ -51,10 +51,10 @@ def stack_median(stack: np.ndarray, *, rows: int = 64) -> np.ndarray:
     return out
 
 
-#: spots kept per frame (the strongest, down to a fraction of the strongest one's summed
-#: excess), and the link distances of a trail (fractions of the frame's larger side)
-_SPOTS_PER_FRAME = 24
-_SPOT_MASS_FRACTION = 0.05
+#: spots kept per frame (the largest; more let a textured background's specks spread the
+#: marble's trail, fewer let a metal relief's glints crowd out a sphere's highlight), and
+#: the link distances of a trail (fractions of the frame's larger side)
+_SPOTS_PER_FRAME = 16
 _LINK_FRACTIONS = (0.02, 0.05, 0.12)
 
 
@@ -69,20 +69,14 @@ def _spots(reduced: np.ndarray, med: np.ndarray, *, max_area: int) -> np.ndarray
         if top <= eps:
             continue
         mask = ((d > 0.4 * top) & (y > 10.0 * med + eps)).astype(np.uint8)
-        n, lab, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        n, _lab, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
         if n <= 1:
             continue
-        # the strongest spots small enough to be a highlight, by their excess summed over
-        # the spot: a glossy relief's glints must not crowd the spheres' highlights out,
-        # and the faint specks of a textured background (paper, felt) that pass the
-        # threshold in a frame without a strong highlight must not spread a trail
+        # the largest spots small enough to be a highlight: a glossy relief's glints must
+        # not crowd the spheres' highlights out (and areas above max_area are not spots)
         areas = stats[1:, cv2.CC_STAT_AREA]
-        mass = np.bincount(lab.ravel(), weights=d.ravel(), minlength=n)[1:]
         small = np.flatnonzero(areas <= max_area)
-        if small.size == 0:
-            continue
-        small = small[mass[small] >= _SPOT_MASS_FRACTION * mass[small].max()]
-        for k in small[np.argsort(-mass[small])][:_SPOTS_PER_FRAME]:
+        for k in small[np.argsort(-areas[small])][:_SPOTS_PER_FRAME]:
             out.append((cents[k + 1][0], cents[k + 1][1], i))
     return np.asarray(out, dtype=np.float64).reshape(-1, 3)
 
@@ -243,12 +237,13 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0,
         if len(frames) < min_frames or len(sel) > 8 * len(frames):
             continue
         pts = sel[:, :2]
-        # each frame weighs one: a sphere leaves one spot a frame, and a frame of many
-        # glints (a glossy relief's, or an object's own) must not spread the trail
+        # the extent weighs each frame as one: a sphere leaves one spot a frame, and a frame
+        # of many glints (a glossy relief's, or an object's own) must not spread the trail
+        # (the centre stays the plain median: on the coin's glass balls, whose refracted
+        # highlights fill frames of their own, the weighted one led to the inner disc)
         _f, inverse, count = np.unique(sel[:, 2], return_inverse=True, return_counts=True)
         weight = 1.0 / count[inverse]
-        c0 = np.array([_weighted_quantile(pts[:, 0], weight, 0.5),
-                       _weighted_quantile(pts[:, 1], weight, 0.5)])
+        c0 = np.median(pts, axis=0)
         extent = _weighted_quantile(np.hypot(*(pts - c0).T), weight, 0.9) + 1.0
         r_lo = max(extent * 0.55, min_radius_px / s, 3.0)
         r_hi = min(max(extent / 0.3, 1.5 * r_lo), 0.3 * min(h, w))

@@ -50,8 +50,10 @@ def test_only_true_spheres_and_accurate_lights(tmp_path_factory, size, diam, mat
 
 
 def test_rejected_candidates_are_reported(tmp_path_factory, tmp_path):
+    # seed 3: a glossy region's glints make a candidate that the vetting rejects (seed 1
+    # made one until the trails' extent weighed each frame as one)
     folder = scene(tmp_path_factory, size_px=(256, 256), lights="49", spheres=2,
-                   sphere_diameter_px=60, material="multi", seed=1)
+                   sphere_diameter_px=60, material="multi", seed=3)
     calibrate(folder / "frames", CalibrationOptions(align="off"), out=tmp_path / "cal",
               report=False)
     doc = json.loads((tmp_path / "cal" / "calibration.json").read_text())
