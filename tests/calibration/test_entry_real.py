@@ -188,14 +188,14 @@ def test_coin_circles_match_the_disc_seen_in_a_lit_frame(coin, coin_result):
                    "ball, a front reflection and a refracted one), a dark inner disc inside "
                    "a larger glass outline (r ~120 px). Relight's circles (from its sphere_N.png "
                    "inner boxes) are (337, 1495) r 86.2 and (4403, 1601) r 64.0 px; ours "
-                   "(335.1, 1480.5) r 83.4 and (4419.0, 1589.5) r 60.1. In single frames lit "
+                   "(335.1, 1480.3) r 83.3 and (4416.6, 1590.6) r 58.3. In single frames lit "
                    "at grazing, where the disc stands dark against the bright felt, the disc "
                    "fits 1.3-7 px from ours and 14-23 px from Relight's (see "
                    "test_coin_circles_match_the_disc_seen_in_a_lit_frame). With Relight's "
                    "circles, Relight's highlight rule reproduces info.json to 1.09 deg; our "
                    "highlights lie 0.6 / 2.7 px (median) from Relight's; with our circles we "
-                   "are 21.8 deg off. rtiacq's lights relight better (leave-one-out HSH3 "
-                   "30.53 vs 30.17 dB)")
+                   "are 20.6 deg off. rtiacq's lights relight better (leave-one-out HSH3 "
+                   "30.58 vs 30.17 dB)")
 def test_coin_two_spheres_within_1_5_degrees(coin, coin_result):
     ref = np.array(json.loads((coin / "output" / "info.json").read_text())["lights"])
     ref = ref.reshape(-1, 3)
