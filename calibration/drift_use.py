@@ -2,10 +2,10 @@
 
 :func:`drift_report` measures the scene's drift without lights (the graph of pairwise
 matches, biased by up to ~1.5 px on an untextured relief, several px on a frame the graph
-calls inconsistent). :func:`verify_shifts` keeps its shifts only when the spheres' rims
-moved by them too (or when over 3 px). Once the highlights give calibrated lights, the entry
-point calls :func:`refine_with_lights` whenever the graph read more than the dead band:
-every frame is matched to its leave-one-out Lambertian prediction under those lights
+calls inconsistent). :func:`calibration.rim_drift.verify_shifts` keeps its shifts only
+when the spheres' rims moved by them too (or when over 3 px). Once the highlights give
+calibrated lights, the entry point calls :func:`refine_with_lights` whenever the graph
+read more than the dead band: every frame is matched to its leave-one-out Lambertian prediction under those lights
 (``calibration._drift_model``) in a working square that avoids the spheres (what remains of
 them is masked out), after re-seeding far-off frames by matching the prediction over the
 whole margin; :func:`decide_refined` then applies the dead band on the refined drifts of
@@ -24,9 +24,7 @@ import numpy as np
 
 from calibration.register import warps_from_shifts
 from calibration.scan import StackScan
-from calibration.spheres import Sphere, crop_box
-
-_TRUSTED_DRIFT_PX = 3.0  # shifts above this are used without the rim check
+from calibration.spheres import Sphere
 
 
 def drift_report(scan: StackScan, options) -> dict:
@@ -58,57 +56,6 @@ def drift_report(scan: StackScan, options) -> dict:
             "reliable": reliable.tolist(),
             "warps": warps_from_shifts(used).tolist() if apply else None,
             "_shifts": used, "_raw": shifts}
-
-
-def _grad(a: np.ndarray) -> np.ndarray:
-    import cv2
-
-    a = cv2.GaussianBlur(a.astype(np.float32), (0, 0), 1.5)
-    return np.hypot(cv2.Sobel(a, cv2.CV_32F, 1, 0), cv2.Sobel(a, cv2.CV_32F, 0, 1))
-
-
-def _sphere_shift(native: np.ndarray, ref_grad: np.ndarray, frame: int) -> np.ndarray:
-    """Shift (du, dv) of a sphere's rim in one frame against the stack median, by phase
-    correlation of gradient magnitudes of the crops (an independent check of the drift)."""
-    import cv2
-
-    win = cv2.createHanningWindow((ref_grad.shape[1], ref_grad.shape[0]), cv2.CV_32F)
-    (du, dv), _resp = cv2.phaseCorrelate(ref_grad, _grad(native[frame]), win)
-    return np.array([du, dv])
-
-
-def _rim_reference(scan: StackScan, sphere: Sphere) -> tuple[np.ndarray, np.ndarray]:
-    """A sphere's native crop of every frame and the gradient image of their median."""
-    from calibration.spheres import stack_median
-
-    native = scan.crop_stack(crop_box(sphere.center_px, sphere.radius_px, scan.size_px,
-                                      margin=1.3))
-    return native, _grad(stack_median(native))
-
-
-def verify_shifts(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
-                   threshold_px: float) -> tuple[np.ndarray, int]:
-    """Keep a frame's shift only when it exceeds the threshold and the spheres moved by it
-    too (within 0.15 px + 10 %, and by more than the threshold themselves); shifts over
-    3 px are kept as measured; all others are set to zero (the dead band applies per
-    frame)."""
-    out = shifts.copy()
-    rejected = 0
-    mag = np.hypot(shifts[:, 0], shifts[:, 1])
-    out[mag <= threshold_px] = 0.0
-    # a drift this large cannot be the light-dependent bias of the scene measurement (≤ 1.4
-    # px measured on the simulated relief); the rim check against the stack median would
-    # fail anyway (the median of a drifting stack is smeared), so it is trusted as measured
-    check = np.nonzero((mag > threshold_px) & (mag <= _TRUSTED_DRIFT_PX))[0]
-    # the rims' references (stack medians) are only needed when some frame is checked
-    crops = [_rim_reference(scan, s) for s in spheres] if check.size else []
-    for i in check:
-        seen = np.median([_sphere_shift(nat, ref, int(i)) for nat, ref in crops], axis=0)
-        if (np.hypot(*(seen - shifts[i])) > 0.15 + 0.1 * mag[i]
-                or np.hypot(*seen) <= threshold_px):
-            out[i] = 0.0
-            rejected += 1
-    return out, rejected
 
 
 _REFINE_WINDOW_PX = 256  # side of the refinement's working square (cost ∝ area)
@@ -318,8 +265,10 @@ def decide_refined(alignment: dict, refined: RefinedDrift, graph_used: np.ndarra
     """Registration decided on the drifts refined under the calibrated lights: applied when
     a trusted frame's refined drift exceeds ``threshold_px`` (then every frame gets its
     refined shift), else nothing is shifted. When the refinement is not credible the rims'
-    check (:func:`verify_shifts`, ``graph_used``) stands. Updates ``alignment`` (the graph's
-    measurement kept as ``graph_drift_px``) and returns the (N, 2) shifts to use.
+    check (:func:`calibration.rim_drift.verify_shifts`, ``graph_used``) stands. Updates
+    ``alignment`` (the graph's measurement kept as ``graph_drift_px``) and returns the
+    (N, 2) shifts to use. Frames it cannot trust are looked at again by the second pass
+    (:func:`calibration.rim_drift.rims_for_untrusted`).
 
     The rims' check no longer gates it: a drift under ~1.5 px is within the graph's own
     light-dependent bias, which the rims cannot tell from a drift (384 px stone with drifts

@@ -16,7 +16,7 @@ import numpy as np
 
 from calibration.corrections import flat_field_step, with_dark_frame
 from calibration.diagnostics import worst_frames
-from calibration.drift_use import drift_report, verify_shifts
+from calibration.drift_use import drift_report
 from calibration.highlights import Highlight
 from calibration.lens import camera_focal_px
 from calibration.lights import FusedLights, ModelChoice, choose_light_model, fuse_directions
@@ -29,6 +29,7 @@ from calibration.near import (
 from calibration.per_sphere import search_tilt_deg, sphere_directions, sphere_highlights
 from calibration.register import warps_from_shifts
 from calibration.report import overlay_inputs
+from calibration.rim_drift import verify_shifts
 from calibration.scan import frame_source, scan_frames
 from calibration.second_pass import SMEAR_PX, SpherePass, second_pass
 from calibration.silhouette import sphere_cones

@@ -20,6 +20,8 @@ from calibration.highlights import Highlight
 from calibration.lights import FusedLights, choose_light_model, fuse_directions
 from calibration.near import near_field
 from calibration.per_sphere import sphere_directions, sphere_highlights
+from calibration.register import warps_from_shifts
+from calibration.rim_drift import rims_for_untrusted
 from calibration.scan import StackScan
 from calibration.silhouette import sphere_cones
 from calibration.spheres import Sphere, refit_registered
@@ -99,6 +101,14 @@ def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
     shifts = used_px
     if refined is not None:
         shifts = decide_refined(alignment, refined, used_px, opt.drift_threshold_px)
+        if refined.credible and alignment["applied"]:
+            shifts, n_rims = rims_for_untrusted(scan, spheres, shifts, refined.trusted)
+            if n_rims:
+                alignment.update(
+                    measured_drift_px=shifts.round(4).tolist(),
+                    warps=warps_from_shifts(shifts).tolist(),
+                    reason=alignment["reason"] + f"; {n_rims} frame(s) matching their "
+                    "prediction poorly shifted as their spheres' rims moved")
         if not opt.spheres and np.abs(shifts).max() > SMEAR_PX:
             # shifts checked against the calibrated lights register the rims better than
             # the graph's did, though its own smear may have fitted them as regularly (a

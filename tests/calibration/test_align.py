@@ -195,7 +195,8 @@ def _calibration_decision(drift_px):
     the true spheres) on the 256 px simulated stone: the shifts it would apply."""
     from types import SimpleNamespace
 
-    from calibration.drift_use import drift_report, verify_shifts
+    from calibration.drift_use import drift_report
+    from calibration.rim_drift import verify_shifts
     from calibration.scan import scan_frames
     from calibration.spheres import Sphere
 

@@ -1,0 +1,30 @@
+"""The drift read from the spheres' rims (calibration.rim_drift)."""
+
+from __future__ import annotations
+
+import numpy as np
+from _scenes import angle_deg, scene, truth
+
+from calibration.entry import CalibrationOptions, calibrate
+
+
+def test_a_grazing_frame_the_refinement_cannot_trust_is_shifted_by_its_rims(
+        tmp_path_factory):
+    """512 px, two 128 px spheres, 6 px drifts: frame 16 (a 10° light, long shadows) matches
+    its Lambertian prediction poorly and kept a graph shift 4.4 px off. Measured: lights
+    0.38° / 8.45° mean / max before, 0.22° / 1.22° with that frame shifted as its rims moved
+    (they read it 0.57 px off: a rim lit at grazing shows its lit side's edge)."""
+    folder = scene(tmp_path_factory, size_px=(512, 512), lights="49", spheres=2,
+                   sphere_diameter_px=128, material="wood", drift_px=6.0, seed=499)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    assert res.alignment["applied"]
+    assert "shifted as their spheres' rims moved" in res.alignment["reason"]
+    used = -np.array(res.alignment["warps"])[:, :, 2]
+    miss = np.hypot(*(used - np.array(t["drift_px"])).T)
+    assert miss.max() <= 1.0, miss.max()
+    err = angle_deg(res.lights.directions,
+                    np.array([led["direction"] for led in t["lights"]["leds"]]))
+    print(f"lights mean {err.mean():.2f}° max {err.max():.2f}°; drift applied max "
+          f"{miss.max():.2f} px off")
+    assert err.mean() <= 0.3 and err.max() <= 2.0
