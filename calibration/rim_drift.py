@@ -67,61 +67,78 @@ def verify_shifts(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
     return out, rejected
 
 
-def _rim_shift(scan: StackScan, sphere: Sphere, frame: int, start_px: np.ndarray
-               ) -> np.ndarray | None:
+def _rim_shift(scan: StackScan, sphere: Sphere, frame: int, start_px: np.ndarray,
+               outline_px: np.ndarray | None = None) -> np.ndarray | None:
     """Where ``sphere`` sits in ``frame`` against frame 1, from that frame's own rim: the
     steepest edges on 180 rays around the expected place (``start_px`` shift, ±10 % of the
     radius), the stronger half of them (the lit side; a grazing light leaves the other
-    side against the sphere's shadow), then the centre's offset at the known radius by
-    least squares with 1 px outliers dropped. None when too few edges remain."""
+    side against the sphere's shadow), then the centre's offset by least squares with 1 px
+    outliers dropped. ``outline_px``: the rim's distance from the circle's centre on each
+    ray (a pinhole camera's cone, :func:`calibration.silhouette.cone_outline_px` with 180
+    rays), else the circle's radius. None when too few edges remain."""
     from calibration.circle import radial_edge_points
 
+    n = 180
     box = crop_box(sphere.center_px, sphere.radius_px, scan.size_px, margin=1.3)
     img = scan.crop_linear(frame, box)
     c = np.array(sphere.center_px) + start_px - (box[0], box[1])
-    r = sphere.radius_px
-    pts, strength = radial_edge_points(img, c, r, n_rays=180, search=0.1, step_px=0.25)
+    rim = np.full(n, sphere.radius_px) if outline_px is None else np.asarray(outline_px)
+    pts, strength = radial_edge_points(img, c, sphere.radius_px, n_rays=n, search=0.1,
+                                       step_px=0.25, ray_radii_px=rim)
     keep = strength >= np.median(strength) if len(pts) else np.zeros(0, bool)
     pts = pts[keep]
+    ray = np.round(np.arctan2(pts[:, 1] - c[1], pts[:, 0] - c[0]) / (2 * np.pi / n)
+                   ).astype(int) % n
+    expected = rim[ray]
     delta = np.zeros(2)
     for _ in range(3):
         if len(pts) < 30:
             return None
         d = pts - (c + delta)
         u = d / np.linalg.norm(d, axis=1, keepdims=True)
-        resid = np.sum(d * u, axis=1) - r
+        resid = np.sum(d * u, axis=1) - expected
         step = np.linalg.lstsq(u, resid, rcond=None)[0]
         delta += step
-        pts = pts[np.abs(resid - u @ step) <= 1.0]
+        ok = np.abs(resid - u @ step) <= 1.0
+        pts, expected = pts[ok], expected[ok]
     return start_px + delta
 
 
 def rims_for_untrusted(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
-                       trusted: np.ndarray, *, agree_px: float = 0.5,
-                       off_px: float = 1.0) -> tuple[np.ndarray, int]:
-    """Shifts of the frames the refinement could not trust, read from the spheres' rims.
+                       check: np.ndarray, start_px: np.ndarray | None = None, *,
+                       outlines_px: list | None = None, agree: float = 0.3,
+                       off_px: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Shifts of frames no scene measurement could vouch for, read from the spheres' rims.
 
-    A frame that matches its Lambertian prediction poorly (a grazing light: long shadows)
-    keeps a shift the refinement did not check. Each sphere's rim in that frame
-    (:func:`_rim_shift`) says where the sphere sits; where at least two spheres agree
-    (within ``agree_px``) and differ from the shift by more than ``off_px``, their shift
-    replaces it. A rim read in a frame lit at grazing is itself ~0.4 px off (simulated,
-    10° lights: the lit side's edge), so only shifts that far off are replaced. Returns
-    the shifts and how many were replaced.
+    ``check``: (N,) bool, the frames to look at: those matching their Lambertian
+    prediction poorly (a grazing light: long shadows), or, on a scene that is not
+    Lambertian (a metal relief), those whose graph measurement was left unused.
+    Each sphere's rim in that frame (:func:`_rim_shift`, searched around ``start_px``,
+    default ``shifts``; ``outlines_px``: each sphere's pinhole outline or None) says
+    where the sphere sits; where at least two spheres say so and their shift differs from
+    the frame's by more than ``off_px`` and by more than 1/``agree`` times their own
+    spread about their median, it replaces the frame's. A rim read in a frame lit at
+    grazing is itself ~0.4 px off (simulated, 10° lights: the lit side's edge), and one
+    against a metal relief up to ~1 px, so only shifts that far off are replaced. Returns
+    the shifts and the indices of the frames replaced.
     """
-    untrusted = np.flatnonzero(~np.asarray(trusted, bool))
-    if len(spheres) < 2 or untrusted.size == 0:
-        return shifts, 0
+    frames = np.flatnonzero(np.asarray(check, bool))
+    frames = frames[frames > 0]  # frame 1 is the reference
+    if len(spheres) < 2 or frames.size == 0:
+        return shifts, np.zeros(0, int)
+    start = shifts if start_px is None else start_px
+    outlines = [None] * len(spheres) if outlines_px is None else outlines_px
     out = shifts.copy()
-    replaced = 0
-    for i in untrusted:
-        seen = [_rim_shift(scan, s, int(i), shifts[i]) for s in spheres]
+    replaced = []
+    for i in frames:
+        seen = [_rim_shift(scan, s, int(i), start[i], outlines[k])
+                for k, s in enumerate(spheres)]
         seen = np.array([x for x in seen if x is not None])
         if len(seen) < 2:
             continue
         centre = np.median(seen, axis=0)
-        if (np.hypot(*(seen - centre).T).max() <= agree_px
-                and np.hypot(*(centre - shifts[i])) > off_px):
+        off = np.hypot(*(centre - shifts[i]))
+        if off > off_px and np.hypot(*(seen - centre).T).max() <= agree * off:
             out[i] = centre
-            replaced += 1
-    return out, replaced
+            replaced.append(int(i))
+    return out, np.asarray(replaced, int)

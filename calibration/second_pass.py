@@ -23,7 +23,7 @@ from calibration.per_sphere import sphere_directions, sphere_highlights
 from calibration.register import warps_from_shifts
 from calibration.rim_drift import rims_for_untrusted
 from calibration.scan import StackScan
-from calibration.silhouette import sphere_cones
+from calibration.silhouette import cone_outline_px, sphere_cones
 from calibration.spheres import Sphere, refit_registered
 
 # a drift above this (px) smears the spheres' rims in the stack statistics: they are
@@ -72,6 +72,39 @@ def directions_pass(scan: StackScan, spheres: list[Sphere], highlights, shifts_p
     return SpherePass(spheres, highlights, dirs, unc, normals, fused, shifts_px)
 
 
+def _rims_where_unvouched(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
+                          refined, graph_raw: np.ndarray, alignment: dict,
+                          f_px: float | None, cones: dict) -> np.ndarray:
+    """The frames no scene measurement vouches for, shifted as their spheres' rims moved
+    (:func:`calibration.rim_drift.rims_for_untrusted`): with a credible refinement, the
+    frames that match their prediction poorly; without one (a scene not Lambertian), the
+    frames whose graph reading (more than 1 px) was left unused, searched around it."""
+    if refined.credible:
+        if not alignment["applied"]:
+            return shifts
+        check, start, what = ~refined.trusted, None, "matching their prediction poorly"
+    else:
+        check = np.hypot(*(graph_raw - shifts).T) > 1.0
+        start, what = graph_raw, "whose graph measurement was not used"
+    outlines = None
+    if f_px is not None:  # a pinhole camera: each rim is its cone's outline
+        outlines = [None if cone is None else
+                    cone_outline_px(cone, s, scan.size_px, f_px, n=180)
+                    for cone, s in zip(sphere_cones(scan, spheres, f_px, cache=cones),
+                                       spheres, strict=True)]
+    out, replaced = rims_for_untrusted(scan, spheres, shifts, check, start,
+                                       outlines_px=outlines)
+    if replaced.size:
+        measured = np.array(alignment["measured_drift_px"], np.float64)
+        measured[replaced] = out[replaced]
+        alignment.update(
+            measured_drift_px=measured.round(4).tolist(), applied=True, model="translation",
+            warps=warps_from_shifts(out).tolist(),
+            reason=alignment["reason"] + f"; {replaced.size} frame(s) {what} shifted as "
+            "their spheres' rims moved")
+    return out
+
+
 def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
                 alignment: dict, graph_raw: np.ndarray, graph_over: bool, names: list[str],
                 f_px: float | None, cones: dict,
@@ -101,14 +134,8 @@ def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
     shifts = used_px
     if refined is not None:
         shifts = decide_refined(alignment, refined, used_px, opt.drift_threshold_px)
-        if refined.credible and alignment["applied"]:
-            shifts, n_rims = rims_for_untrusted(scan, spheres, shifts, refined.trusted)
-            if n_rims:
-                alignment.update(
-                    measured_drift_px=shifts.round(4).tolist(),
-                    warps=warps_from_shifts(shifts).tolist(),
-                    reason=alignment["reason"] + f"; {n_rims} frame(s) matching their "
-                    "prediction poorly shifted as their spheres' rims moved")
+        shifts = _rims_where_unvouched(scan, spheres, shifts, refined, graph_raw, alignment,
+                                       f_px, cones)
         if not opt.spheres and np.abs(shifts).max() > SMEAR_PX:
             # shifts checked against the calibrated lights register the rims better than
             # the graph's did, though its own smear may have fitted them as regularly (a

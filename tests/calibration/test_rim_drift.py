@@ -28,3 +28,22 @@ def test_a_grazing_frame_the_refinement_cannot_trust_is_shifted_by_its_rims(
     print(f"lights mean {err.mean():.2f}° max {err.max():.2f}°; drift applied max "
           f"{miss.max():.2f} px off")
     assert err.mean() <= 0.3 and err.max() <= 2.0
+
+
+def test_frames_left_unshifted_on_a_metal_relief_are_shifted_by_their_rims(
+        tmp_path_factory):
+    """512×384, two 100 px spheres on a metal relief, 35 mm lens, 6 px drifts: the scene is
+    not Lambertian, so the refinement is not credible and the graph's shifts that its own
+    consistency or the rims' check turned down stay at zero. Read from each frame's rims
+    (the pinhole cone's outline): measured lights 2.43° / 6.11° mean / max, against
+    6.45° / 14.9° with those frames left unshifted."""
+    folder = scene(tmp_path_factory, size_px=(512, 384), lights="49", spheres=2,
+                   sphere_diameter_px=100, material="metal", drift_px=6.0, focal_mm=35.0,
+                   seed=255)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    assert "whose graph measurement was not used shifted as" in res.alignment["reason"]
+    err = angle_deg(res.lights.directions,
+                    np.array([led["direction"] for led in t["lights"]["leds"]]))
+    print(f"lights mean {err.mean():.2f}° max {err.max():.2f}°")
+    assert err.mean() <= 3.5 and err.max() <= 8.0
