@@ -93,21 +93,24 @@ def _trails(spots: np.ndarray, shape: tuple[int, int]) -> list[np.ndarray]:
 
     Few lights on a large sphere leave highlights far apart, so a trail linked at 2 % of
     the frame breaks up; linked at 5 % and 12 % it holds together (and may take in a
-    neighbour's glints: the circle search and the checks after it sort that out).
+    neighbour's glints: the circle search and the checks after it sort that out). Spots
+    up to twice the link distance + 2 px apart are linked (as the pixel discs of that
+    radius that an 8-connected dilation joins).
     """
-    h, w = shape
-    iu = np.clip(np.round(spots[:, 0]).astype(int), 0, w - 1)
-    iv = np.clip(np.round(spots[:, 1]).astype(int), 0, h - 1)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(spots[:, :2])
     groups: list[np.ndarray] = []
     seen: set[bytes] = set()
     for frac in _LINK_FRACTIONS:
-        link = max(3, int(round(frac * max(h, w))))
-        acc = np.zeros((h, w), np.uint8)
-        acc[iv, iu] = 1
-        acc = cv2.dilate(acc, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * link + 1,) * 2))
-        ncl, lab = cv2.connectedComponents(acc, connectivity=8)
-        labels = lab[iv, iu]
-        for k in range(1, ncl):
+        link = max(3, int(round(frac * max(shape))))
+        pairs = tree.query_pairs(2.0 * link + 2.0, output_type="ndarray")
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                           shape=(len(spots),) * 2)
+        ncl, labels = connected_components(graph, directed=False)
+        for k in range(ncl):
             member = labels == k
             key = np.packbits(member).tobytes()
             if key not in seen:  # the same group at a longer link: searched once
