@@ -176,42 +176,36 @@ def test_rim_reflections_under_a_pinhole(tmp_path_factory):
         assert np.nanmean(err) <= 0.3 and np.nanmax(err) <= 0.75
 
 
-def test_every_sphere_found_with_few_lights_beside_a_metal_relief(tmp_path_factory):
-    """24 lights on 128 px spheres leave highlights ~20-30 px apart, so a trail linked at 2 %
-    of the frame breaks into groups of 3-8 frames; and the metal relief's glints outnumber
-    the spheres' highlights in a frame. Measured before the trails were linked at several
-    distances: two of the three spheres (gold: one). The rims against a metal base plane are
-    read ~0.3 px off (its glints clip the max image and darken or brighten the median
-    frame by frame): lights 0.56° / 1.05° mean / max (0.09° / 0.16° on stone)."""
-    folder = scene(tmp_path_factory, size_px=(512, 512), lights=24, spheres=3,
-                   sphere_diameter_px=128, material="metal", seed=566)
+# Scenes where detection once went wrong, with what was measured before and after:
+# - 24 lights on 128 px spheres beside a metal relief: highlights ~20-30 px apart, so a trail
+#   linked at 2 % of the frame broke into groups of 3-8 frames, and the relief's glints
+#   outnumbered the spheres' highlights in a frame: two of the three spheres were found
+#   (gold: one). The rims against a metal base plane are read ~0.3 px off (its glints clip
+#   the max image and darken or brighten the median frame by frame): lights 0.56° / 1.05°
+#   mean / max (0.09° / 0.16° on stone).
+# - 40 px spheres in a 512 px frame: circles near the rim, and circles through the highlight
+#   spots that fill the disc in the max image, all reach the clipped edge score; the rim's
+#   sign consistency breaks the tie. Before: radius 5.8 px short on all three (a circle
+#   through the spots), lights 16° mean; after 0.77° / 1.33°.
+HARD_SCENES = [
+    pytest.param(dict(size_px=(512, 512), lights=24, sphere_diameter_px=128,
+                      material="metal", seed=566), 0.5, 0.8, 1.5, id="few-lights-metal"),
+    pytest.param(dict(size_px=(512, 384), lights="49", sphere_diameter_px=40,
+                      material="wood", seed=24), 0.3, 1.0, 2.5, id="40px-spheres"),
+]
+
+
+@pytest.mark.parametrize(("cfg", "tol_px", "mean_deg", "max_deg"), HARD_SCENES)
+def test_every_sphere_found_at_its_rim(tmp_path_factory, cfg, tol_px, mean_deg, max_deg):
+    folder = scene(tmp_path_factory, spheres=3, **cfg)
     t = truth(folder)
     res = calibrate(folder / "frames", CalibrationOptions(align="off"))
     assert len(res.spheres) == 3
     for s in res.spheres:
         ts = true_sphere(t, s.center_px)
-        assert np.hypot(*np.subtract(s.center_px, ts["center_px"])) < 0.5
-        assert abs(s.radius_px - ts["radius_px"]) < 0.5
+        assert np.hypot(*np.subtract(s.center_px, ts["center_px"])) < tol_px
+        assert abs(s.radius_px - ts["radius_px"]) < tol_px
     err = angle_deg(res.lights.directions,
                     np.array([led["direction"] for led in t["lights"]["leds"]]))
-    assert err.mean() <= 0.8 and err.max() <= 1.5
-
-
-def test_small_spheres_found_at_their_rim(tmp_path_factory):
-    """40 px spheres in a 512 px frame: every circle near the rim, and circles through the
-    highlight spots that fill the disc in the max image, reach the clipped edge score; the
-    rim's sign consistency breaks the tie. Measured before: radius 5.8 px short on all
-    three (a circle through the spots), lights 16° mean."""
-    folder = scene(tmp_path_factory, size_px=(512, 384), lights="49", spheres=3,
-                   sphere_diameter_px=40, material="wood", seed=24)
-    t = truth(folder)
-    res = calibrate(folder / "frames", CalibrationOptions(align="off"))
-    assert len(res.spheres) == 3
-    for s in res.spheres:
-        ts = true_sphere(t, s.center_px)
-        assert np.hypot(*np.subtract(s.center_px, ts["center_px"])) < 0.3
-        assert abs(s.radius_px - ts["radius_px"]) < 0.3
-    err = angle_deg(res.lights.directions,
-                    np.array([led["direction"] for led in t["lights"]["leds"]]))
-    print(f"40 px spheres: lights mean {err.mean():.2f}° max {err.max():.2f}°")
-    assert err.mean() <= 1.0 and err.max() <= 2.5
+    print(f"{cfg}: lights mean {err.mean():.2f}° max {err.max():.2f}°")
+    assert err.mean() <= mean_deg and err.max() <= max_deg
