@@ -17,7 +17,8 @@ Measured (tests/calibration/test_affine.py, 512 px stone relief, 49 lights, PNG1
 rolled by up to ±0.15°, scaled by ±0.2 %, shifted by ±3 px): the maps within 0.10 px mean
 at the frame corners (translation alone 0.71 px), 0.06 px median at the spheres, lights
 0.10° mean (0.99°); with shifts only the similarity is measured (roll ≤ 0.004°) and
-declined. It costs eight more refinements (on that stack ~20 s against ~10 s for the rest).
+declined. It costs eight more refinements (on that stack ~20 s against ~10 s for the rest),
+four when the squares toward the edges' middles already show no roll or zoom.
 
 Conventions: drifts as INTERFACES.md §2 (content at ``p`` in frame 1 appears at ``p + d`` in
 frame i); ``forward`` (2×3) maps frame 1's pixel to frame i's, ``warps`` (its inverse) frame
@@ -154,19 +155,24 @@ def _targets(size_px: tuple[int, int]) -> list[tuple[float, float]]:
 
 def measure_affine(scan: StackScan, spheres: list[Sphere], start_px: np.ndarray,
                    lights: np.ndarray, *, lightfield=None,
-                   centre: RefinedDrift | None = None) -> AffineDrift | None:
+                   centre: RefinedDrift | None = None,
+                   settle_px: float | None = None) -> AffineDrift | None:
     """Local drifts in the central square and eight around it, refined under the
     calibrated ``lights`` (with the near ``lightfield`` when there is one) from ``start_px``
     (N, 2: the translation measured so far, which frames with fewer than two trusted
     squares keep), and the similarity per frame.
 
-    ``centre``: the central square's refinement when already done. None when fewer than
-    two distinct squares can be refined credibly (too few lit frames, the scene not
-    Lambertian enough, or the spheres cover the frame).
+    ``centre``: the central square's refinement when already done. ``settle_px``: first
+    refine only the squares toward the edges' middles; when the similarity they give
+    departs from the translation by at most this at every frame's corners (a roll or zoom
+    shows along either axis), the four toward the corners are not refined (each costs a
+    refinement: ~4.5 s on a 768 px stack of 60 frames, where those four, beside the
+    spheres and mispredicted by the near light field, were not credible anyway). None
+    when fewer than two distinct squares can be refined credibly (too few lit frames, the
+    scene not Lambertian enough, or the spheres cover the frame).
     """
     w, h = scan.size_px
     start = np.asarray(start_px, np.float64)
-    n = len(start)
     large = w * h > _LARGE_FRAME_PX
     window = int(min(_LARGE_WINDOW_PX if large else _REFINE_WINDOW_PX, min(w, h) // 3))
 
@@ -179,7 +185,23 @@ def measure_affine(scan: StackScan, spheres: list[Sphere], start_px: np.ndarray,
     if centre is None:
         centre = refine_with_lights(scan, spheres, start, lights, lightfield=lightfield,
                                     window_px=window)
-    found = [centre, *(square(t) for t in _targets(scan.size_px))]
+    targets = _targets(scan.size_px)
+    first = [1, 3, 4, 6]  # the edges' middles (the spheres sit in corners, as a rule)
+    found = [centre, *(square(targets[k]) for k in first)]
+    if settle_px is not None:
+        aff = _similarities(found, start, scan.size_px)
+        if aff is not None and float(aff.excess_px.max()) <= settle_px:
+            return aff
+    found += [square(t) for k, t in enumerate(targets) if k not in first]
+    return _similarities(found, start, scan.size_px)
+
+
+def _similarities(found: list, start: np.ndarray, size_px: tuple[int, int]
+                  ) -> AffineDrift | None:
+    """The similarity per frame fitted to the local drifts of the squares refined
+    credibly (distinct squares only); None with fewer than two."""
+    w, h = size_px
+    n = len(start)
     points, local, regions = [], [], set()
     for ref in found:
         if ref is None or not ref.credible or ref.region_px in regions:

@@ -84,6 +84,7 @@ def test_a_rolled_camera_is_registered_by_similarities(tmp_path_factory):
     res = calibrate(folder, CalibrationOptions())
     al = res.alignment
     assert al["applied"] and al["model"] == "affine", al["reason"]
+    assert "in 5 squares" not in al["affine"]  # a roll: the corners' squares too
     assert next(s for s in res.steps if s.name == "affine").done
     warps = np.array(al["warps"])
     corners = [[0, 0], [511, 0], [0, 511], [511, 511]]
@@ -111,8 +112,10 @@ def test_a_rolled_camera_is_registered_by_similarities(tmp_path_factory):
 @pytest.mark.slow
 def test_a_shifted_camera_stays_translation(tmp_path_factory):
     """The same stack with shifts only: the similarity is measured and declined (measured:
-    roll ≤ 0.004°, excess at the corners ≤ 0.05 px); every frame within 0.12 px (a 10°
-    frame that the graph left 2.6 px off is re-started where its prediction matches)."""
+    roll ≤ 0.004°, excess at the corners ≤ 0.05 px) on the centre and the edges' middles
+    alone (the four squares toward the corners are not refined); every frame within
+    0.12 px (a 10° frame that the graph left 2.6 px off is re-started where its
+    prediction matches)."""
     from calibration.entry import CalibrationOptions, calibrate
 
     folder, t, maps = _rolled(tmp_path_factory, 0.0, "shifted")
@@ -120,5 +123,6 @@ def test_a_shifted_camera_stays_translation(tmp_path_factory):
     al = res.alignment
     assert al["applied"] and al["model"] == "translation", al["reason"]
     assert "translation kept" in al["affine"]
+    assert "in 5 squares" in al["affine"], al["affine"]
     err = registration_error_px(np.array(al["warps"]), maps, [[0, 0], [511, 0], [0, 511], [511, 511]])
     assert np.median(err) <= 0.05 and err.max() <= 0.15
