@@ -186,7 +186,8 @@ def measure_affine(scan: StackScan, spheres: list[Sphere], start_px: np.ndarray,
         centre = refine_with_lights(scan, spheres, start, lights, lightfield=lightfield,
                                     window_px=window)
     targets = _targets(scan.size_px)
-    first = [1, 3, 4, 6]  # the edges' middles (the spheres sit in corners, as a rule)
+    # the edges' middles first (the spheres sit in corners, as a rule)
+    first = [k for k, (u, v) in enumerate(targets) if u == (w - 1) / 2 or v == (h - 1) / 2]
     found = [centre, *(square(targets[k]) for k in first)]
     if settle_px is not None:
         aff = _similarities(found, start, scan.size_px)

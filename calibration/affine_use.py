@@ -32,8 +32,8 @@ def affine_stage(scan: StackScan, spheres: list[Sphere], refined: RefinedDrift |
         return None
     if not (asked or alignment.get("applied")):
         return None
-    # unless asked, squares toward two corners first: a similarity within the dead band
-    # of the translation at every frame's corners would not be applied
+    # unless asked, the squares toward the edges' middles first: a similarity within the
+    # dead band of the translation at every frame's corners would not be applied
     aff = measure_affine(scan, spheres, refined.shifts_px, lights, centre=refined,
                          lightfield=lightfield, settle_px=None if asked else threshold_px)
     apply, why = affine_decision(aff, threshold_px=threshold_px, asked=asked)

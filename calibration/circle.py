@@ -122,6 +122,27 @@ def ray_grid(n_rays: int, radius_px: float, angles_rad: np.ndarray | None = None
     return ang, base
 
 
+def ray_profiles(image: np.ndarray, center_px, angles_rad: np.ndarray, base_px: np.ndarray,
+                 offsets_px: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``image`` sampled bilinearly (edges replicated) along rays from ``center_px`` at
+    ``angles_rad``, at ``base_px + offsets_px`` from it: (n_rays, n_offsets) profiles and
+    the sample positions u, v (same shape)."""
+    rr = np.asarray(base_px, np.float64)[:, None] + np.asarray(offsets_px)[None, :]
+    uu = center_px[0] + np.cos(angles_rad)[:, None] * rr
+    vv = center_px[1] + np.sin(angles_rad)[:, None] * rr
+    prof = ndimage.map_coordinates(np.asarray(image, np.float64), [vv.ravel(), uu.ravel()],
+                                   order=1, mode="nearest").reshape(rr.shape)
+    return prof, uu, vv
+
+
+def outline_at(outline_px: np.ndarray, angles_rad: np.ndarray) -> np.ndarray:
+    """A rim's distance from its centre at ``angles_rad``, from ``outline_px`` (K,) sampled
+    at K even angles from +u (towards +v): periodic linear interpolation."""
+    k = len(outline_px)
+    return np.interp(np.mod(angles_rad, 2 * np.pi), np.arange(k + 1) * (2 * np.pi / k),
+                     np.append(outline_px, outline_px[0]))
+
+
 def radial_edge_points(image: np.ndarray, center_px, radius_px: float, *, n_rays: int = 180,
                        search: float = 0.15, step_px: float = 0.25, exclude=None,
                        angles_rad: np.ndarray | None = None,
@@ -146,15 +167,11 @@ def radial_edge_points(image: np.ndarray, center_px, radius_px: float, *, n_rays
     -------
     points : (K, 2) edge points (u, v); strength : (K,) |gradient| at each point.
     """
-    img = np.asarray(image, dtype=np.float64)
     ang, base = ray_grid(n_rays, radius_px, angles_rad, ray_radii_px)
     offsets = np.arange(-radius_px * search, radius_px * search + step_px, step_px)
     rho = base[:, None] + offsets[None, :]
     cu, cv = float(center_px[0]), float(center_px[1])
-    uu = cu + np.cos(ang)[:, None] * rho
-    vv = cv + np.sin(ang)[:, None] * rho
-    prof = ndimage.map_coordinates(img, [vv.ravel(), uu.ravel()], order=1, mode="nearest")
-    prof = prof.reshape(rho.shape)
+    prof, _uu, _vv = ray_profiles(image, (cu, cv), ang, base, offsets)
     prof = ndimage.gaussian_filter1d(prof, sigma=max(0.5 / step_px, 1.0), axis=1)
     g = np.abs(np.gradient(prof, step_px, axis=1))
     g[:, :2] = 0
@@ -172,7 +189,7 @@ def radial_edge_points(image: np.ndarray, center_px, radius_px: float, *, n_rays
     # profile still rises there: the edge lies outside the window)
     keep = (k > 2) & (k < rho.shape[1] - 3)
     if exclude is not None:
-        iu = np.clip(np.round(pts[:, 0]).astype(int), 0, img.shape[1] - 1)
-        iv = np.clip(np.round(pts[:, 1]).astype(int), 0, img.shape[0] - 1)
+        iu = np.clip(np.round(pts[:, 0]).astype(int), 0, exclude.shape[1] - 1)
+        iv = np.clip(np.round(pts[:, 1]).astype(int), 0, exclude.shape[0] - 1)
         keep &= ~exclude[iv, iu]
     return pts[keep], strength[keep]

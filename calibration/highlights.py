@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from calibration.circle import outline_at
 from calibration.scan import StackScan
 from calibration.spheres import Sphere, crop_box
 
@@ -125,14 +126,9 @@ def find_highlights(scan: StackScan, sphere: Sphere, *, max_tilt_deg: float = 50
         u0, v0, u1, v1 = crop_box(c, reach, scan.size_px, margin=1.05)
         vv, uu = np.mgrid[0:v1 - v0, 0:u1 - u0]
         du, dv = uu - (c[0] - u0), vv - (c[1] - v0)
-        if outline_px is None:
-            disc = np.hypot(du, dv) <= tilt * sphere.radius_px
-        else:
-            k = len(outline_px)
-            ang = np.mod(np.arctan2(dv, du), 2 * np.pi)
-            edge = np.interp(ang, np.arange(k + 1) * (2 * np.pi / k),
-                             np.append(outline_px, outline_px[0]))
-            disc = np.hypot(du, dv) <= tilt * edge
+        edge = (sphere.radius_px if outline_px is None
+                else outline_at(outline_px, np.arctan2(dv, du)))
+        disc = np.hypot(du, dv) <= tilt * edge
         nat = scan.gray[i, v0:v1, u0:u1]
         crops.append((nat, disc, u0, v0))
     dtype = scan.gray.dtype

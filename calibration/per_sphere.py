@@ -13,7 +13,7 @@ from calibration.reflection import (
     sphere_normals,
 )
 from calibration.scan import StackScan
-from calibration.silhouette import cone_outline_px, sphere_cones
+from calibration.silhouette import sphere_outlines
 from calibration.spheres import Sphere
 from rtiacq.core.geometry import image_centre_px
 
@@ -46,13 +46,12 @@ def sphere_highlights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray
     axis the rim is an ellipse reaching past the circle."""
     shifts = np.asarray(shifts, np.float64)
     per = shifts if shifts.ndim == 3 else [shifts] * len(spheres)
-    fitted = sphere_cones(scan, spheres, f_px, cache=cones) or [None] * len(spheres)
+    outlines = sphere_outlines(scan, spheres, f_px, cache=cones, n=180)
     return [find_highlights(scan, s, offsets_px=offs if np.any(offs) else None,
                             max_tilt_deg=search_tilt_deg(s, opt.max_tilt_deg, f_px,
                                                          scan.size_px),
-                            outline_px=None if cone is None else cone_outline_px(
-                                cone, s, scan.size_px, f_px, n=180))
-            for s, offs, cone in zip(spheres, per, fitted, strict=True)]
+                            outline_px=outline)
+            for s, offs, outline in zip(spheres, per, outlines, strict=True)]
 
 
 def sphere_directions(spheres: list[Sphere], all_hl: list[list[Highlight]], shifts: np.ndarray,

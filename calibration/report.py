@@ -10,7 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from calibration.silhouette import cone_outline_px, sphere_cones
+from calibration.silhouette import sphere_outlines
 from calibration.spheres import crop_box
 from rtiacq.core.imageio import write_image
 
@@ -29,10 +29,9 @@ def overlay_inputs(scan, spheres, f_px: float | None, cones: dict) -> dict:
     """{sphere id: (the stack's max over its crop, the crop's origin (u0, v0), the rim used
     as (K, 2) points or None for the circle)}: with a pinhole camera the rim is the cone's
     outline (``cones``: the cache of :func:`calibration.silhouette.sphere_cones`)."""
-    fitted = sphere_cones(scan, spheres, f_px, cache=cones) or [None] * len(spheres)
     out = {}
-    for s, cone in zip(spheres, fitted, strict=True):
-        rr = None if cone is None else cone_outline_px(cone, s, scan.size_px, f_px)
+    for s, rr in zip(spheres, sphere_outlines(scan, spheres, f_px, cache=cones, n=360),
+                     strict=True):
         outline = None
         if rr is not None:
             ang = np.linspace(0.0, 2 * np.pi, len(rr), endpoint=False)

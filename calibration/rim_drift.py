@@ -73,23 +73,19 @@ def _rim_shift(scan: StackScan, sphere: Sphere, frame: int, start_px: np.ndarray
     steepest edges on 180 rays around the expected place (``start_px`` shift, ±10 % of the
     radius), the stronger half of them (the lit side; a grazing light leaves the other
     side against the sphere's shadow), then the centre's offset by least squares with 1 px
-    outliers dropped. ``outline_px``: the rim's distance from the circle's centre on each
-    ray (a pinhole camera's cone, :func:`calibration.silhouette.cone_outline_px` with 180
-    rays), else the circle's radius. None when too few edges remain."""
-    from calibration.circle import radial_edge_points
+    outliers dropped. ``outline_px``: the rim's distance from the circle's centre at even
+    angles (a pinhole camera's cone, :func:`calibration.silhouette.cone_outline_px`; one
+    ray each), else the circle's radius on 180 rays. None when too few edges remain."""
+    from calibration.circle import outline_at, radial_edge_points
 
-    n = 180
     box = crop_box(sphere.center_px, sphere.radius_px, scan.size_px, margin=1.3)
     img = scan.crop_linear(frame, box)
     c = np.array(sphere.center_px) + start_px - (box[0], box[1])
-    rim = np.full(n, sphere.radius_px) if outline_px is None else np.asarray(outline_px)
-    pts, strength = radial_edge_points(img, c, sphere.radius_px, n_rays=n, search=0.1,
-                                       step_px=0.25, ray_radii_px=rim)
-    keep = strength >= np.median(strength) if len(pts) else np.zeros(0, bool)
-    pts = pts[keep]
-    ray = np.round(np.arctan2(pts[:, 1] - c[1], pts[:, 0] - c[0]) / (2 * np.pi / n)
-                   ).astype(int) % n
-    expected = rim[ray]
+    rim = np.full(180, sphere.radius_px) if outline_px is None else np.asarray(outline_px)
+    pts, strength = radial_edge_points(img, c, sphere.radius_px, n_rays=len(rim),
+                                       search=0.1, step_px=0.25, ray_radii_px=rim)
+    pts = pts[strength >= np.median(strength)] if len(pts) else pts
+    expected = outline_at(rim, np.arctan2(pts[:, 1] - c[1], pts[:, 0] - c[0]))
     delta = np.zeros(2)
     for _ in range(3):
         if len(pts) < 30:

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage, optimize
 
-from calibration.circle import CircleFit, fit_circle, ray_grid
+from calibration.circle import CircleFit, fit_circle, ray_grid, ray_profiles
 
 SIGMA_RANGE_PX = (0.3, 6.0)
 FINE_PX = 0.05
@@ -78,11 +78,7 @@ def _sample(image: np.ndarray, center_px, ang: np.ndarray, base_px: np.ndarray,
     """Profiles (n_rays, n_offsets) along rays at angles ``ang`` from ``center_px``, at
     ``base_px + offsets_px`` from it, and which rays are usable: finite, and crossing no
     ``exclude`` pixel (clipped glints, other spheres)."""
-    rr = np.asarray(base_px, np.float64)[:, None] + offsets_px[None, :]
-    uu = center_px[0] + np.cos(ang)[:, None] * rr
-    vv = center_px[1] + np.sin(ang)[:, None] * rr
-    prof = ndimage.map_coordinates(np.asarray(image, np.float64), [vv.ravel(), uu.ravel()],
-                                   order=1, mode="nearest").reshape(rr.shape)
+    prof, uu, vv = ray_profiles(image, center_px, ang, base_px, offsets_px)
     keep = np.isfinite(prof).all(axis=1)
     if exclude is not None:
         h, w = exclude.shape

@@ -23,7 +23,7 @@ from calibration.per_sphere import sphere_directions, sphere_highlights
 from calibration.register import warps_from_shifts
 from calibration.rim_drift import rims_for_untrusted
 from calibration.scan import StackScan
-from calibration.silhouette import cone_outline_px, sphere_cones
+from calibration.silhouette import sphere_cones, sphere_outlines
 from calibration.spheres import Sphere, refit_registered
 
 # a drift above this (px) smears the spheres' rims in the stack statistics: they are
@@ -86,14 +86,11 @@ def _rims_where_unvouched(scan: StackScan, spheres: list[Sphere], shifts: np.nda
     else:
         check = np.hypot(*(graph_raw - shifts).T) > 1.0
         start, what = graph_raw, "whose graph measurement was not used"
-    outlines = None
-    if f_px is not None:  # a pinhole camera: each rim is its cone's outline
-        outlines = [None if cone is None else
-                    cone_outline_px(cone, s, scan.size_px, f_px, n=180)
-                    for cone, s in zip(sphere_cones(scan, spheres, f_px, cache=cones),
-                                       spheres, strict=True)]
-    out, replaced = rims_for_untrusted(scan, spheres, shifts, check, start,
-                                       outlines_px=outlines)
+    if len(spheres) < 2 or not np.any(check[1:]):  # nothing to read: no cone outlines
+        return shifts
+    out, replaced = rims_for_untrusted(
+        scan, spheres, shifts, check, start,
+        outlines_px=sphere_outlines(scan, spheres, f_px, cache=cones, n=180))
     if replaced.size:
         measured = np.array(alignment["measured_drift_px"], np.float64)
         measured[replaced] = out[replaced]

@@ -165,3 +165,15 @@ def sphere_cones(scan: StackScan, spheres: list[Sphere], f_px: float | None, *,
         if key not in cache:
             cache[key] = sphere_cone(scan, s, f_px)
     return [cache[(tuple(s.center_px), float(s.radius_px))] for s in spheres]
+
+
+def sphere_outlines(scan: StackScan, spheres: list[Sphere], f_px: float | None, *,
+                    cache: dict | None = None, n: int = 360) -> list[np.ndarray | None]:
+    """Each sphere's rim as :func:`cone_outline_px` (``n`` angles) of its cone
+    (:func:`sphere_cones`, ``cache`` its cache); None for every sphere with the orthographic
+    camera, and for one whose cone cannot be fitted."""
+    cones = sphere_cones(scan, spheres, f_px, cache=cache)
+    if cones is None:
+        return [None] * len(spheres)
+    return [None if cone is None else cone_outline_px(cone, s, scan.size_px, f_px, n=n)
+            for cone, s in zip(cones, spheres, strict=True)]

@@ -236,7 +236,8 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0,
     found = []
     min_frames = max(4, int(np.ceil(0.25 * n)))
     for sel in _trails(spots, (h, w)):
-        frames = np.unique(sel[:, 2])
+        frames, inverse, count = np.unique(sel[:, 2], return_inverse=True,
+                                           return_counts=True)
         if len(frames) < min_frames or len(sel) > 8 * len(frames):
             continue
         pts = sel[:, :2]
@@ -244,7 +245,6 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0,
         # of many glints (a glossy relief's, or an object's own) must not spread the trail
         # (the centre stays the plain median: on the coin's glass balls, whose refracted
         # highlights fill frames of their own, the weighted one led to the inner disc)
-        _f, inverse, count = np.unique(sel[:, 2], return_inverse=True, return_counts=True)
         weight = 1.0 / count[inverse]
         c0 = np.median(pts, axis=0)
         extent = _weighted_quantile(np.hypot(*(pts - c0).T), weight, 0.9) + 1.0
