@@ -231,13 +231,15 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     shifts = np.zeros((n, 2))
     graph_raw = None
 
-    # --- spheres
+    # --- spheres (the camera model tells a rim from a mirrored horizon)
+    f_px, lens_why = camera_focal_px(opt.focal_mm, opt.sensor_width_mm, paths,
+                                     scan.size_px[0])
     if opt.spheres:
         spheres = renumber(list(opt.spheres))
         steps.append(Step("find_spheres", False, f"{len(spheres)} sphere(s) given "
                           f"({spheres[0].source})", tick()))
     else:
-        spheres = find_spheres(scan, kind=opt.sphere_kind)
+        spheres = find_spheres(scan, kind=opt.sphere_kind, f_px=f_px)
         if not spheres:
             raise CalibrationError(
                 f"no reflective sphere found in the {n} frames (no highlight trail with a "
@@ -289,8 +291,6 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     # first pass at the graph's raw drifts when they exceed the dead band (good to ~1 px
     # where consistent: the lights from it only seed the refinement below)
     first = graph_raw if graph_raw is not None and alignment["applied"] else shifts
-    f_px, lens_why = camera_focal_px(opt.focal_mm, opt.sensor_width_mm, paths,
-                                     scan.size_px[0])
     cones: dict = {}  # rim cones by circle (pinhole camera), fitted once per sphere
     all_hl: list[list[Highlight]] = sphere_highlights(scan, spheres, first, opt, f_px,
                                                       cones=cones)

@@ -187,11 +187,23 @@ def test_rim_reflections_under_a_pinhole(tmp_path_factory):
 #   spots that fill the disc in the max image, all reach the clipped edge score; the rim's
 #   sign consistency breaks the tie. Before: radius 5.8 px short on all three (a circle
 #   through the spots), lights 16° mean; after 0.77° / 1.33°.
+# - Spheres that mirror the lit base plane: chrome ones, and small glossy black ones whose
+#   Fresnel band is as strong as their rim. The edge where the mirrored plane meets the
+#   dark dome (the reflected horizon, r/√2) was taken for the rim, which put the lowest
+#   lights below the horizon: chrome 100 px, r 35.3 for 50, lights 19.3° / 29.7° (18
+#   frames without one); black 40 px, r 14.2 for 20, 16.3° / 27.2°. After: r 50.19,
+#   0.21° / 0.40°; r 19.76, 0.76° / 1.31° (the stack median's contact shadow, as above).
 HARD_SCENES = [
     pytest.param(dict(size_px=(512, 512), lights=24, sphere_diameter_px=128,
                       material="metal", seed=566), 0.5, 0.8, 1.5, id="few-lights-metal"),
     pytest.param(dict(size_px=(512, 384), lights="49", sphere_diameter_px=40,
                       material="wood", seed=24), 0.3, 1.0, 2.5, id="40px-spheres"),
+    pytest.param(dict(size_px=(384, 384), lights="49", sphere_diameter_px=100,
+                      sphere_kind="chrome", sphere_reflections=True, seed=7), 0.3, 0.4, 0.8,
+                 id="chrome-mirroring-the-plane"),
+    pytest.param(dict(size_px=(512, 384), lights="49", sphere_diameter_px=40,
+                      sphere_reflections=True, material="wood", seed=24), 0.4, 1.0, 2.0,
+                 id="40px-glossy-mirroring-the-plane"),
 ]
 
 
