@@ -24,7 +24,7 @@ from calibration.register import warps_from_shifts
 from calibration.rim_drift import rims_for_untrusted
 from calibration.scan import StackScan
 from calibration.silhouette import sphere_cones, sphere_outlines
-from calibration.spheres import Sphere, refit_registered
+from calibration.spheres import Sphere, in_frame1, refit_registered
 
 # a drift above this (px) smears the spheres' rims in the stack statistics: they are
 # found again on the stack registered by the measured drift
@@ -141,6 +141,10 @@ def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
             spheres, _k = refit_registered(scan, spheres, shifts, search=False,
                                            gain=_TRUSTED_REFIT_GAIN if refined.credible
                                            else _REFIT_GAIN)
+    if refined is not None and refined.credible:
+        # every frame's drift is known: the circles fitted on the stack as shot move to
+        # frame 1's place, against which the highlights are mapped
+        spheres = [in_frame1(s, shifts) for s in spheres]
     out = first
     highlights = first.highlights
     if np.abs(shifts - first.shifts_px).max() > 0.5:  # the spheres sit elsewhere: again

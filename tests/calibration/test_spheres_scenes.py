@@ -221,3 +221,22 @@ def test_every_sphere_found_at_its_rim(tmp_path_factory, cfg, tol_px, mean_deg, 
                     np.array([led["direction"] for led in t["lights"]["leds"]]))
     print(f"{cfg}: lights mean {err.mean():.2f}° max {err.max():.2f}°")
     assert err.mean() <= mean_deg and err.max() <= max_deg
+
+
+@pytest.mark.slow
+def test_stationary_stack_whose_frame_1_reads_off(tmp_path_factory):
+    """Nothing moves (512 px, two 128 px spheres, 49 lights), but the drift refined under
+    the lights puts most frames ~0.2 px from frame 1 (a frame-1 reading off by that much
+    moves all the others). The spheres' circles, fitted on the stack as shot, sit where
+    most frames put them: mapped to frame 1 by those drifts, every highlight was 0.2 px off
+    its circle. The circles now move to frame 1 by the frames' median drift. Measured:
+    lights 0.435° / 0.813° mean / max before, 0.286° / 0.611° after."""
+    folder = scene(tmp_path_factory, size_px=(512, 512), lights="49", spheres=2,
+                   sphere_diameter_px=128, material="stone", seed=4)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    assert res.alignment["applied"]
+    err = angle_deg(res.lights.directions,
+                    np.array([led["direction"] for led in t["lights"]["leds"]]))
+    print(f"stationary, frame 1 read off: lights mean {err.mean():.3f}° max {err.max():.3f}°")
+    assert err.mean() <= 0.35 and err.max() <= 0.75

@@ -1,0 +1,53 @@
+"""Unit checks of calibration.spheres: where a circle fitted on the stack sits, and the
+mirrored-horizon test of detection."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from calibration.spheres import Sphere, _below_horizon, in_frame1
+
+
+class _Scan:
+    """The two things of a StackScan that the horizon test reads."""
+
+    scale = 1
+    size_px = (512, 512)
+
+    @staticmethod
+    def to_full(uv):
+        return np.asarray(uv, np.float64)
+
+
+def test_a_circle_fitted_as_shot_moves_to_frame_1_by_the_median_drift():
+    shifts = np.array([[0.0, 0.0], [0.2, -0.1], [0.25, -0.1], [0.2, -0.15], [3.0, 2.0]])
+    s = Sphere(1, (100.0, 50.0), 30.0, as_shot=True)
+    moved = in_frame1(s, shifts)
+    assert moved.center_px == pytest.approx((99.8, 50.1))
+    assert not moved.as_shot and moved.radius_px == s.radius_px
+    assert in_frame1(moved, shifts) == moved          # moved once only
+    given = Sphere(1, (100.0, 50.0), 30.0)
+    assert in_frame1(given, shifts) is given          # given spheres are in frame 1 already
+
+
+def _ring_trail(radius_px: float, elevations_deg, centre=(256.0, 256.0)) -> np.ndarray:
+    """The highlight spots (u, v, frame) of a mirror sphere of ``radius_px`` under lights
+    at those elevations, eight azimuths each, orthographic camera."""
+    rows, k = [], 0
+    for e in elevations_deg:
+        rho = radius_px * np.sin(np.radians(90.0 - e) / 2.0)
+        for a in np.radians(np.arange(0, 360, 45) + 10 * e):
+            rows.append((centre[0] + rho * np.cos(a), centre[1] + rho * np.sin(a), k))
+            k += 1
+    return np.array(rows, np.float64)
+
+
+def test_the_mirrored_horizon_puts_the_low_lights_below_it():
+    trail = _ring_trail(60.0, [10, 20, 35, 50, 70, 90])
+    c = np.array([256.0, 256.0])
+    assert _below_horizon(_Scan(), trail, c, 60.0, None) == 0.0
+    # the horizon circle r/√2: the 10° and 20° rings (16 of 48 frames) fall below it
+    # (at −41° and −18°; the 35° ring comes out at +8°)
+    low = _below_horizon(_Scan(), trail, c, 60.0 / np.sqrt(2.0), None)
+    assert low == pytest.approx(16 / 48)
