@@ -128,6 +128,15 @@ def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
             # the graph's drifts: where those are far off, so is the field
             field = None
             refined = refine_with_lights(scan, spheres, graph_raw, first.fused.directions)
+        if (refined is not None and not refined.credible
+                and np.hypot(*(graph_raw - used_px).T).max() > 1.0):
+            # the graph's inconsistent readings seed the refinement: far off (a stationary
+            # stack whose spheres mirror their surroundings read 2-35 px) they spoil every
+            # frame's prediction; started from the readings the checks kept, it may hold
+            again = refine_with_lights(scan, spheres, used_px, first.fused.directions,
+                                       lightfield=field)
+            if again is not None and again.credible:
+                refined = again
     shifts = used_px
     if refined is not None:
         shifts = decide_refined(alignment, refined, used_px, opt.drift_threshold_px)

@@ -240,3 +240,23 @@ def test_stationary_stack_whose_frame_1_reads_off(tmp_path_factory):
                     np.array([led["direction"] for led in t["lights"]["leds"]]))
     print(f"stationary, frame 1 read off: lights mean {err.mean():.3f}° max {err.max():.3f}°")
     assert err.mean() <= 0.35 and err.max() <= 0.75
+
+
+@pytest.mark.slow
+def test_stationary_stack_the_graph_misreads(tmp_path_factory):
+    """512 px, four 128 px chrome spheres mirroring the plane, nothing moves: what the
+    spheres mirror changes with every light, and the graph reads 2-35 px drifts (37 frames
+    inconsistent). Started from those readings the refinement under the lights matched no
+    frame (median 0.00) and the rims then shifted five frames by 1-2 px; it is now started
+    again from the readings the checks kept, and holds. Measured: lights 0.52° / 4.40°
+    mean / max before, 0.21° / 0.34° after, no registration."""
+    folder = scene(tmp_path_factory, size_px=(512, 512), lights="49", spheres=4,
+                   sphere_diameter_px=128, sphere_kind="chrome", sphere_reflections=True,
+                   seed=4)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    assert not res.alignment["applied"], res.alignment["reason"]
+    err = angle_deg(res.lights.directions,
+                    np.array([led["direction"] for led in t["lights"]["leds"]]))
+    print(f"stationary, graph misled: lights mean {err.mean():.3f}° max {err.max():.3f}°")
+    assert err.mean() <= 0.3 and err.max() <= 0.75
