@@ -37,6 +37,7 @@ from calibration.spheres import (
     Sphere,
     find_spheres,
     refit_registered,
+    refit_still,
     renumber,
     saturated_everywhere,
 )
@@ -281,6 +282,10 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
                                       f"markedly better", tick()))
         else:
             shifts = np.zeros((n, 2))
+        if not opt.spheres and not alignment["applied"] and np.abs(graph_raw).max() <= SMEAR_PX:
+            # a stack that does not drift: the rims are read again clear of the contact
+            # shadow (a quantile above the median would shrink a drifting stack's disc)
+            spheres = refit_still(scan, spheres)
         steps.append(Step("registration", alignment["applied"],
                           ("highlights mapped to frame 1 by the measured shifts"
                            if alignment["applied"] else "not applied: " + alignment["reason"]),

@@ -24,7 +24,7 @@ from calibration.register import warps_from_shifts
 from calibration.rim_drift import rims_for_untrusted
 from calibration.scan import StackScan
 from calibration.silhouette import sphere_cones, sphere_outlines
-from calibration.spheres import Sphere, in_frame1, refit_registered
+from calibration.spheres import Sphere, in_frame1, refit_registered, refit_still
 
 # a drift above this (px) smears the spheres' rims in the stack statistics: they are
 # found again on the stack registered by the measured drift
@@ -173,6 +173,12 @@ def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
         out = directions_pass(scan, spheres, highlights, shifts, f_px, cones, warps=warps)
     if "affine" in alignment:
         record("affine", moved is not None, alignment["affine"])
+    if refined.credible and not alignment["applied"] and not opt.spheres:
+        # the stack is measured not to drift: the rims are read again clear of the
+        # contact shadow, and the highlights measured against them
+        still = refit_still(scan, out.spheres)
+        if still != out.spheres:
+            out = directions_pass(scan, still, out.highlights, out.shifts_px, f_px, cones)
     record("registration", alignment["applied"],
            (f"highlights mapped to frame 1 by the "
             f"{'affine maps' if moved is not None else 'refined shifts'}"

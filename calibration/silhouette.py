@@ -147,7 +147,8 @@ def sphere_cone(scan: StackScan, sphere: Sphere, f_px: float, *,
     origin = np.array([box[0], box[1]], np.float64)
     c = (sphere.center_px[0] - box[0], sphere.center_px[1] - box[1])
     cones = [_cone_on(img, excl, c, sphere, origin, search, scan.size_px, f_px, n_rays)
-             for img, excl in zip(*rim_images(scan, box, sphere.center_px, sphere.radius_px),
+             for img, excl in zip(*rim_images(scan, box, sphere.center_px, sphere.radius_px,
+                                                   quantile=sphere.silhouette_quantile),
                                   strict=True)]
     return prefer_silhouette(*cones)  # as the circle fit chooses
 

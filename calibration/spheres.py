@@ -27,7 +27,9 @@ class Sphere:
 
     ``as_shot``: the circle was fitted on the stack as shot, whose rims sit where the
     frames' median drift puts them, not at frame 1's place (:func:`in_frame1`); else it is
-    in frame 1's pixels (given, or fitted on the stack registered to frame 1)."""
+    in frame 1's pixels (given, or fitted on the stack registered to frame 1).
+    ``silhouette_quantile``: the quantile of the stack its silhouette image was
+    (:func:`rim_images`)."""
 
     id: int
     center_px: tuple[float, float]
@@ -40,6 +42,7 @@ class Sphere:
     n_edge_points: int = 0
     rim: str = "edge"
     as_shot: bool = False
+    silhouette_quantile: float = 0.5
 
 
 def in_frame1(sphere: Sphere, shifts_px: np.ndarray) -> Sphere:
@@ -68,6 +71,16 @@ def stack_median(stack: np.ndarray, *, rows: int = 64) -> np.ndarray:
         med = part[:, k] if n % 2 else 0.5 * (part[:, k - 1] + part[:, k])
         out[v0:v0 + rows] = med.reshape(-1, w)
     return out
+
+
+def stack_quantile(stack: np.ndarray, q: float) -> np.ndarray:
+    """Per-pixel ``q``-quantile over axis 0 of an (N, H, W) stack, interpolated linearly
+    between ranks as ``np.percentile`` does (float32)."""
+    n = stack.shape[0]
+    x = q * (n - 1)
+    lo, hi = int(np.floor(x)), int(np.ceil(x))
+    part = np.partition(np.asarray(stack, np.float32), (lo, hi), axis=0)
+    return (part[lo] + (x - lo) * (part[hi] - part[lo])).astype(np.float32)
 
 
 #: spots kept per frame (the largest; more let a textured background's specks spread the
@@ -384,19 +397,32 @@ def _rim_contrast(img: np.ndarray, center, radius: float) -> float:
     return max(a / b, b / a)
 
 
-def rim_images(scan: StackScan, box, center_px, radius_px: float, *,
+#: the silhouette image's quantile over a stack measured not to drift: a pixel
+#: just outside a sphere lies in its contact shadow in up to about half the frames, so the
+#: median pulls a small sphere's rim inward (40 px spheres: radius −0.24 px, lights 0.76°
+#: mean; with 0.7: −0.01 px, 0.16°); a sphere's own pixels stay dark in most frames (glints
+#: and grazing reflections are few). On a stack that drifts, a quantile above the median
+#: shrinks the smeared disc instead (the marble, ~10 px drift: 1.2° -> 2.0°): there, and
+#: where the drift is not known, the median.
+STILL_QUANTILE = 0.7
+
+
+def rim_images(scan: StackScan, box, center_px, radius_px: float, *, quantile: float = 0.5,
                min_median_contrast: float = 3.0) -> tuple[list, list]:
     """The two images a rim is measured on, cropped to ``box``, and the mask of each whose
     edges are not trusted: the stack's max (edges near clipped pixels dropped) and a
-    silhouette image (the median, or the linear mean where the median shows the rim with
-    less than ``min_median_contrast``)."""
+    silhouette image (the stack's ``quantile``, the median by default, or the linear mean
+    where that shows the rim with less than ``min_median_contrast``; see
+    :data:`STILL_QUANTILE`)."""
     u0, v0 = box[0], box[1]
     native = scan.crop_stack(box)
     mx = scan.to_linear(native.max(axis=0))
-    # the silhouette: the stack's median (free of glints and grazing rim reflections) where
-    # it shows the rim with contrast; on a dark or metallic background its contrast is a few
-    # grey levels and the linear mean, far less noisy, is used instead
-    med = scan.to_linear(np.round(stack_median(native)).astype(native.dtype))
+    # the silhouette: a quantile of the stack (free of glints and grazing rim reflections,
+    # and of the contact shadow) where it shows the rim with contrast; on a dark or metallic
+    # background its contrast is a few grey levels and the linear mean, far less noisy, is
+    # used instead
+    med = scan.to_linear(np.round(stack_quantile(native, quantile))
+                         .astype(native.dtype))
     c0 = (center_px[0] - u0, center_px[1] - v0)
     if _rim_contrast(med, c0, radius_px) < min_median_contrast:
         med = np.mean([scan.to_linear(f) for f in native], axis=0, dtype=np.float64)
@@ -420,20 +446,21 @@ def prefer_silhouette(on_max, on_silhouette):
 
 def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: int = 1,
                   kind: str = "black", source: str = "auto", n_rays: int = 360,
-                  min_median_contrast: float = 3.0) -> Sphere:
-    """Sub-pixel centre and radius from full-resolution crops of the stack's max and median.
+                  quantile: float = 0.5, min_median_contrast: float = 3.0) -> Sphere:
+    """Sub-pixel centre and radius from full-resolution crops of the stack's max and a
+    silhouette image.
 
     Edge points along ``n_rays`` rays on the stack's max (rays near clipped pixels dropped)
-    and a silhouette image (the median where its rim contrast is at least
-    ``min_median_contrast``, else the linear mean); the silhouette's fit is kept unless its
-    RMS is more than 1.5× that of the max image's. Rounds at ±15 %, ±5 % and ±3 % around
+    and a silhouette image (a quantile of the stack where its rim contrast is at least
+    ``min_median_contrast``, else the linear mean; :func:`rim_images`); the silhouette's
+    fit is kept unless its RMS is more than 1.5× that of the max image's. Rounds at ±15 %, ±5 % and ±3 % around
     the current radius; then, where the chosen image's rim is a Fresnel ramp into a brighter
     background (:func:`calibration.rim_profile.fresnel_rim`), the circle through that
     ramp's outer end instead of its steepest edge (``rim="fresnel"``).
     """
     box = crop_box(center_px, radius_px, scan.size_px)
     u0, v0 = box[0], box[1]
-    images, excludes = rim_images(scan, box, center_px, radius_px,
+    images, excludes = rim_images(scan, box, center_px, radius_px, quantile=quantile,
                                   min_median_contrast=min_median_contrast)
     c = np.array([center_px[0] - u0, center_px[1] - v0], dtype=np.float64)
     r = float(radius_px)
@@ -462,7 +489,7 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
         c, r = np.array(best.center_px), best.radius_px
     return Sphere(sphere_id, (float(c[0] + u0), float(c[1] + v0)), float(r), kind,
                   best.rms_px, best.center_sigma_px, best.radius_sigma_px, source,
-                  best.n_points, rim)
+                  best.n_points, rim, silhouette_quantile=quantile)
 
 
 def renumber(spheres: list[Sphere]) -> list[Sphere]:
@@ -535,3 +562,13 @@ def refit_registered(scan: StackScan, spheres: list[Sphere], shifts_px: np.ndarr
         else:
             out.append(old)
     return out, replaced
+
+
+def refit_still(scan: StackScan, spheres: list[Sphere]) -> list[Sphere]:
+    """The spheres found on a stack measured not to drift, fitted again on the silhouette
+    of :data:`STILL_QUANTILE` (clear of the contact shadow), from their circles."""
+    return [replace(refine_sphere(scan, s.center_px, s.radius_px, sphere_id=s.id,
+                                  kind=s.kind, source=s.source, quantile=STILL_QUANTILE),
+                    as_shot=s.as_shot)
+            if s.source == "auto" and s.silhouette_quantile != STILL_QUANTILE else s
+            for s in spheres]

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from calibration.spheres import Sphere, _below_horizon, in_frame1
+from calibration.spheres import Sphere, _below_horizon, in_frame1, stack_quantile
 
 
 class _Scan:
@@ -51,3 +51,12 @@ def test_the_mirrored_horizon_puts_the_low_lights_below_it():
     # (at −41° and −18°; the 35° ring comes out at +8°)
     low = _below_horizon(_Scan(), trail, c, 60.0 / np.sqrt(2.0), None)
     assert low == pytest.approx(16 / 48)
+
+
+def test_stack_quantile_is_numpys_linear_percentile():
+    rng = np.random.default_rng(3)
+    stack = rng.integers(0, 255, size=(49, 7, 5)).astype(np.uint8)
+    for q in (0.0, 0.5, 0.7, 1.0):
+        np.testing.assert_allclose(stack_quantile(stack, q),
+                                   np.percentile(stack.astype(np.float64), 100 * q, axis=0),
+                                   rtol=0, atol=1e-4)
