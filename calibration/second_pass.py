@@ -24,7 +24,7 @@ from calibration.register import warps_from_shifts
 from calibration.rim_drift import rims_for_untrusted
 from calibration.scan import StackScan
 from calibration.silhouette import sphere_cones, sphere_outlines
-from calibration.spheres import Sphere, in_frame1, refit_registered, refit_still
+from calibration.spheres import Sphere, refit_registered, refit_still
 
 # a drift above this (px) smears the spheres' rims in the stack statistics: they are
 # found again on the stack registered by the measured drift
@@ -41,6 +41,10 @@ _WRONG_FIELD_MATCH = 0.3
 # where its rim RMS is below this times the earlier one's (a credible refinement), or below
 # _REFIT_GAIN (the graph's drift again: a wrong drift must not move a good sphere)
 _TRUSTED_REFIT_GAIN = 1.25
+
+# the graph's readings seed the refinement alone when at least this fraction of its frames
+# were consistent
+_CONSISTENT_GRAPH = 2.0 / 3.0
 _REFIT_GAIN = 0.8
 
 
@@ -102,6 +106,40 @@ def _rims_where_unvouched(scan: StackScan, spheres: list[Sphere], shifts: np.nda
     return out
 
 
+def _other_starts(scan: StackScan, spheres: list[Sphere], refined, graph_raw: np.ndarray,
+                  used_px: np.ndarray, alignment: dict, lights: np.ndarray, field):
+    """The refinement under the lights started elsewhere than at the graph's raw readings,
+    where those may mislead it: from the readings the checks kept when it was not credible,
+    and also from no drift at all when the graph found a third of its frames or more
+    inconsistent (a stationary 512 px stack read 2-29 px there: started from it, the
+    refinement settled 0.1-0.2 px off for most frames and 2 px for some). The credible
+    result that matches its predictions best (median) is kept. A refinement that is not
+    credible but still matches about half (:data:`_WRONG_FIELD_MATCH`) is a scene that is
+    not Lambertian: no other start would help it (the metal coin, 1.7 s)."""
+    if (refined is not None and not refined.credible
+            and float(np.nanmedian(refined.match)) >= _WRONG_FIELD_MATCH):
+        return refined
+    reliable = np.asarray(alignment.get("reliable", [True] * len(graph_raw)), bool)
+    starts = []
+    if refined is None or not refined.credible:
+        starts.append(used_px)
+    if reliable.mean() < _CONSISTENT_GRAPH:
+        starts.append(np.zeros_like(used_px))
+    best = refined
+    tried = [graph_raw]
+    for start in starts:
+        if any(np.hypot(*(start - t).T).max() <= 1.0 for t in tried):
+            continue  # (nearly) a start already tried
+        tried.append(start)
+        again = refine_with_lights(scan, spheres, start, lights, lightfield=field)
+        if again is None or not again.credible:
+            continue
+        if (best is None or not best.credible
+                or np.nanmedian(again.match) > np.nanmedian(best.match)):
+            best = again
+    return best
+
+
 def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
                 alignment: dict, graph_raw: np.ndarray, graph_over: bool, names: list[str],
                 f_px: float | None, cones: dict,
@@ -128,15 +166,8 @@ def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
             # the graph's drifts: where those are far off, so is the field
             field = None
             refined = refine_with_lights(scan, spheres, graph_raw, first.fused.directions)
-        if (refined is not None and not refined.credible
-                and np.hypot(*(graph_raw - used_px).T).max() > 1.0):
-            # the graph's inconsistent readings seed the refinement: far off (a stationary
-            # stack whose spheres mirror their surroundings read 2-35 px) they spoil every
-            # frame's prediction; started from the readings the checks kept, it may hold
-            again = refine_with_lights(scan, spheres, used_px, first.fused.directions,
-                                       lightfield=field)
-            if again is not None and again.credible:
-                refined = again
+        refined = _other_starts(scan, spheres, refined, graph_raw, used_px, alignment,
+                                first.fused.directions, field)
     shifts = used_px
     if refined is not None:
         shifts = decide_refined(alignment, refined, used_px, opt.drift_threshold_px)
@@ -150,10 +181,6 @@ def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
             spheres, _k = refit_registered(scan, spheres, shifts, search=False,
                                            gain=_TRUSTED_REFIT_GAIN if refined.credible
                                            else _REFIT_GAIN)
-    if refined is not None and refined.credible:
-        # every frame's drift is known: the circles fitted on the stack as shot move to
-        # frame 1's place, against which the highlights are mapped
-        spheres = [in_frame1(s, shifts) for s in spheres]
     out = first
     highlights = first.highlights
     if np.abs(shifts - first.shifts_px).max() > 0.5:  # the spheres sit elsewhere: again

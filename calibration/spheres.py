@@ -25,9 +25,6 @@ from calibration.scan import RegisteredScan, StackScan, registered_view
 class Sphere:
     """A calibration sphere in full-resolution pixel coordinates (u right, v down).
 
-    ``as_shot``: the circle was fitted on the stack as shot, whose rims sit where the
-    frames' median drift puts them, not at frame 1's place (:func:`in_frame1`); else it is
-    in frame 1's pixels (given, or fitted on the stack registered to frame 1).
     ``silhouette_quantile``: the quantile of the stack its silhouette image was
     (:func:`rim_images`)."""
 
@@ -41,21 +38,7 @@ class Sphere:
     source: str = "auto"
     n_edge_points: int = 0
     rim: str = "edge"
-    as_shot: bool = False
     silhouette_quantile: float = 0.5
-
-
-def in_frame1(sphere: Sphere, shifts_px: np.ndarray) -> Sphere:
-    """The sphere's circle moved to frame 1's pixels, given every frame's drift against
-    frame 1 (N, 2): a circle fitted on the stack as shot sits where the stack's median and
-    max show its rim, at the frames' median drift. (A stationary stack whose frame 1 reads
-    0.2 px off the others: its highlights mapped to frame 1 against the circle as shot
-    were all 0.2 px off.)"""
-    if not sphere.as_shot:
-        return sphere
-    m = np.median(np.asarray(shifts_px, np.float64).reshape(-1, 2), axis=0)
-    return replace(sphere, center_px=(float(sphere.center_px[0] - m[0]),
-                                      float(sphere.center_px[1] - m[1])), as_shot=False)
 
 
 # ------------------------------------------------------------------------ detection
@@ -502,7 +485,7 @@ def find_spheres(scan: StackScan, *, kind: str = "black",
     """Detect and refine every sphere, numbered left to right (top half first); ``f_px``:
     the pinhole camera's focal length (None: orthographic)."""
     found = detect_spheres(scan, f_px=f_px)
-    spheres = [replace(refine_sphere(scan, c, r, sphere_id=k + 1, kind=kind), as_shot=True)
+    spheres = [refine_sphere(scan, c, r, sphere_id=k + 1, kind=kind)
                for k, (c, r, _s) in enumerate(found)]
     h = scan.size_px[1]
     spheres.sort(key=lambda s: (s.center_px[1] > h / 2, s.center_px[0]))
@@ -567,8 +550,7 @@ def refit_registered(scan: StackScan, spheres: list[Sphere], shifts_px: np.ndarr
 def refit_still(scan: StackScan, spheres: list[Sphere]) -> list[Sphere]:
     """The spheres found on a stack measured not to drift, fitted again on the silhouette
     of :data:`STILL_QUANTILE` (clear of the contact shadow), from their circles."""
-    return [replace(refine_sphere(scan, s.center_px, s.radius_px, sphere_id=s.id,
-                                  kind=s.kind, source=s.source, quantile=STILL_QUANTILE),
-                    as_shot=s.as_shot)
+    return [refine_sphere(scan, s.center_px, s.radius_px, sphere_id=s.id, kind=s.kind,
+                          source=s.source, quantile=STILL_QUANTILE)
             if s.source == "auto" and s.silhouette_quantile != STILL_QUANTILE else s
             for s in spheres]

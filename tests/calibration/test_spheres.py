@@ -1,12 +1,12 @@
-"""Unit checks of calibration.spheres: where a circle fitted on the stack sits, and the
-mirrored-horizon test of detection."""
+"""Unit checks of calibration.spheres: the mirrored-horizon test of detection, and the stack
+quantile of the silhouette image."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from calibration.spheres import Sphere, _below_horizon, in_frame1, stack_quantile
+from calibration.spheres import _below_horizon, stack_quantile
 
 
 class _Scan:
@@ -18,17 +18,6 @@ class _Scan:
     @staticmethod
     def to_full(uv):
         return np.asarray(uv, np.float64)
-
-
-def test_a_circle_fitted_as_shot_moves_to_frame_1_by_the_median_drift():
-    shifts = np.array([[0.0, 0.0], [0.2, -0.1], [0.25, -0.1], [0.2, -0.15], [3.0, 2.0]])
-    s = Sphere(1, (100.0, 50.0), 30.0, as_shot=True)
-    moved = in_frame1(s, shifts)
-    assert moved.center_px == pytest.approx((99.8, 50.1))
-    assert not moved.as_shot and moved.radius_px == s.radius_px
-    assert in_frame1(moved, shifts) == moved          # moved once only
-    given = Sphere(1, (100.0, 50.0), 30.0)
-    assert in_frame1(given, shifts) is given          # given spheres are in frame 1 already
 
 
 def _ring_trail(radius_px: float, elevations_deg, centre=(256.0, 256.0)) -> np.ndarray:

@@ -224,31 +224,31 @@ def test_every_sphere_found_at_its_rim(tmp_path_factory, cfg, tol_px, mean_deg, 
 
 
 @pytest.mark.slow
-def test_stationary_stack_whose_frame_1_reads_off(tmp_path_factory):
-    """Nothing moves (512 px, two 128 px spheres, 49 lights), but the drift refined under
-    the lights puts most frames ~0.2 px from frame 1 (a frame-1 reading off by that much
-    moves all the others). The spheres' circles, fitted on the stack as shot, sit where
-    most frames put them: mapped to frame 1 by those drifts, every highlight was 0.2 px off
-    its circle. The circles now move to frame 1 by the frames' median drift. Measured:
-    lights 0.435° / 0.813° mean / max before, 0.286° / 0.611° after."""
+def test_stationary_stack_refined_from_no_drift(tmp_path_factory):
+    """Nothing moves (512 px, two 128 px spheres, 49 lights), but the graph finds 27 of its
+    49 frames inconsistent and reads up to 29 px (median 1.8 px). Started from those
+    readings alone, the refinement under the lights settled 0.1-0.2 px off for most frames
+    (2 px for some), and that was registered. It is now also started from no drift, and
+    the start whose frames match their predictions best is kept. Measured: lights
+    0.435° / 0.813° mean / max before, 0.082° / 0.153° after, no registration."""
     folder = scene(tmp_path_factory, size_px=(512, 512), lights="49", spheres=2,
                    sphere_diameter_px=128, material="stone", seed=4)
     t = truth(folder)
     res = calibrate(folder / "frames", CalibrationOptions())
-    assert res.alignment["applied"]
+    assert not res.alignment["applied"], res.alignment["reason"]
     err = angle_deg(res.lights.directions,
                     np.array([led["direction"] for led in t["lights"]["leds"]]))
-    print(f"stationary, frame 1 read off: lights mean {err.mean():.3f}° max {err.max():.3f}°")
-    assert err.mean() <= 0.35 and err.max() <= 0.75
+    print(f"stationary, graph misread: lights mean {err.mean():.3f}° max {err.max():.3f}°")
+    assert err.mean() <= 0.15 and err.max() <= 0.4
 
 
 @pytest.mark.slow
-def test_stationary_stack_the_graph_misreads(tmp_path_factory):
+def test_stationary_stack_of_mirrors_the_graph_misreads(tmp_path_factory):
     """512 px, four 128 px chrome spheres mirroring the plane, nothing moves: what the
     spheres mirror changes with every light, and the graph reads 2-35 px drifts (37 frames
     inconsistent). Started from those readings the refinement under the lights matched no
     frame (median 0.00) and the rims then shifted five frames by 1-2 px; it is now started
-    again from the readings the checks kept, and holds. Measured: lights 0.52° / 4.40°
+    again from the readings the checks kept, and from no drift, and holds. Measured: lights 0.52° / 4.40°
     mean / max before, 0.21° / 0.34° after, no registration."""
     folder = scene(tmp_path_factory, size_px=(512, 512), lights="49", spheres=4,
                    sphere_diameter_px=128, sphere_kind="chrome", sphere_reflections=True,
