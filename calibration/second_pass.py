@@ -41,11 +41,11 @@ _WRONG_FIELD_MATCH = 0.3
 # where its rim RMS is below this times the earlier one's (a credible refinement), or below
 # _REFIT_GAIN (the graph's drift again: a wrong drift must not move a good sphere)
 _TRUSTED_REFIT_GAIN = 1.25
+_REFIT_GAIN = 0.8
 
 # the graph's readings seed the refinement alone when at least this fraction of its frames
-# were consistent
+# were consistent (:func:`_other_starts`)
 _CONSISTENT_GRAPH = 2.0 / 3.0
-_REFIT_GAIN = 0.8
 
 
 @dataclass(frozen=True)

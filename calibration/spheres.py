@@ -25,8 +25,8 @@ from calibration.scan import RegisteredScan, StackScan, registered_view
 class Sphere:
     """A calibration sphere in full-resolution pixel coordinates (u right, v down).
 
-    ``silhouette_quantile``: the quantile of the stack its silhouette image was
-    (:func:`rim_images`)."""
+    ``silhouette_quantile``: the quantile of the stack that its silhouette image was read
+    on (:func:`rim_images`)."""
 
     id: int
     center_px: tuple[float, float]
@@ -263,8 +263,9 @@ def _highlight_compactness(red: np.ndarray, med: np.ndarray, centre, radius: flo
     return float(np.median(counts)) if counts else 99.0
 
 
-def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0,
-                   max_spheres: int = 8, f_px: float | None = None) -> list[tuple[tuple[float, float], float, float]]:
+def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0, max_spheres: int = 8,
+                   f_px: float | None = None
+                   ) -> list[tuple[tuple[float, float], float, float]]:
     """Rough spheres from the stack: [((u, v), radius_px, score)] in full-resolution pixels.
 
     A sphere needs a highlight trail (specular spots from at least a quarter of the frames,
@@ -380,11 +381,11 @@ def _rim_contrast(img: np.ndarray, center, radius: float) -> float:
     return max(a / b, b / a)
 
 
-#: the silhouette image's quantile over a stack measured not to drift: a pixel
-#: just outside a sphere lies in its contact shadow in up to about half the frames, so the
-#: median pulls a small sphere's rim inward (40 px spheres: radius −0.24 px, lights 0.76°
-#: mean; with 0.7: −0.01 px, 0.16°); a sphere's own pixels stay dark in most frames (glints
-#: and grazing reflections are few). On a stack that drifts, a quantile above the median
+#: the silhouette image's quantile over a stack measured not to drift: a pixel just outside
+#: a sphere lies in its contact shadow in up to about half the frames, so the median pulls
+#: a small sphere's rim inward (40 px spheres: radius −0.24 px, lights 0.77° / 1.33° mean /
+#: max; with 0.7: +0.05 px, 0.19° / 0.58°); a sphere's own pixels stay dark in most frames
+#: (glints and grazing reflections are few). On a stack that drifts, a quantile above the median
 #: shrinks the smeared disc instead (the marble, ~10 px drift: 1.2° -> 2.0°): there, and
 #: where the drift is not known, the median.
 STILL_QUANTILE = 0.7
@@ -436,10 +437,11 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
     Edge points along ``n_rays`` rays on the stack's max (rays near clipped pixels dropped)
     and a silhouette image (a quantile of the stack where its rim contrast is at least
     ``min_median_contrast``, else the linear mean; :func:`rim_images`); the silhouette's
-    fit is kept unless its RMS is more than 1.5× that of the max image's. Rounds at ±15 %, ±5 % and ±3 % around
-    the current radius; then, where the chosen image's rim is a Fresnel ramp into a brighter
-    background (:func:`calibration.rim_profile.fresnel_rim`), the circle through that
-    ramp's outer end instead of its steepest edge (``rim="fresnel"``).
+    fit is kept unless its RMS is more than 1.5× that of the max image's. Rounds at ±15 %,
+    ±5 % and ±3 % around the current radius; then, where the chosen image's rim is a
+    Fresnel ramp into a brighter background (:func:`calibration.rim_profile.fresnel_rim`),
+    the circle through that ramp's outer end instead of its steepest edge
+    (``rim="fresnel"``).
     """
     box = crop_box(center_px, radius_px, scan.size_px)
     u0, v0 = box[0], box[1]
