@@ -5,10 +5,10 @@ matches, biased by up to ~1.5 px on an untextured relief, several px on a frame 
 calls inconsistent). :func:`calibration.rim_drift.verify_shifts` keeps its shifts only
 when the spheres' rims moved by them too (or when over 3 px). Once the highlights give
 calibrated lights, the entry point calls :func:`refine_with_lights` whenever the graph
-read more than the dead band: every frame is matched to its leave-one-out Lambertian prediction under those lights
-(``calibration._drift_model``) in a working square that avoids the spheres (what remains of
-them is masked out), after re-seeding far-off frames by matching the prediction over the
-whole margin; :func:`decide_refined` then applies the dead band on the refined drifts of
+read more than the dead band: every frame is matched to its leave-one-out Lambertian
+prediction under those lights (``calibration._drift_model``) in a working square that
+avoids the spheres (what remains of them is masked out), after re-seeding far-off frames
+by matching the prediction over the whole margin; :func:`decide_refined` then applies the dead band on the refined drifts of
 the frames that match their prediction (NCC ≥ 0.95), or leaves the rims' decision when the
 model does not describe the scene. Measured on 384 px simulated scenes (49 lights, JPEG;
 tests/calibration/test_align.py): 20 px drifts → error max 0.027 px, mean 0.010 px (stone);

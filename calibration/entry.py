@@ -296,7 +296,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     # first pass at the graph's raw drifts when they exceed the dead band (good to ~1 px
     # where consistent: the lights from it only seed the refinement below)
     first = graph_raw if graph_raw is not None and alignment["applied"] else shifts
-    cones: dict = {}  # rim cones by circle (pinhole camera), fitted once per sphere
+    cones: dict = {}  # rim cones by circle and silhouette (pinhole camera), fitted once
     all_hl: list[list[Highlight]] = sphere_highlights(scan, spheres, first, opt, f_px,
                                                       cones=cones)
     t_hl = tick()

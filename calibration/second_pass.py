@@ -119,11 +119,10 @@ def _other_starts(scan: StackScan, spheres: list[Sphere], refined, graph_raw: np
     if (refined is not None and not refined.credible
             and float(np.nanmedian(refined.match)) >= _WRONG_FIELD_MATCH):
         return refined
-    reliable = np.asarray(alignment.get("reliable", [True] * len(graph_raw)), bool)
     starts = []
     if refined is None or not refined.credible:
         starts.append(used_px)
-    if reliable.mean() < _CONSISTENT_GRAPH:
+    if np.mean(alignment["reliable"]) < _CONSISTENT_GRAPH:
         starts.append(np.zeros_like(used_px))
     best = refined
     tried = [graph_raw]

@@ -157,15 +157,17 @@ def sphere_cones(scan: StackScan, spheres: list[Sphere], f_px: float | None, *,
                  cache: dict | None = None):
     """Each sphere's rim cone when the camera is a pinhole; None for the orthographic
     camera (and in the list for a sphere whose rim cannot be fitted). ``cache`` keeps the
-    cones by circle, so that a sphere that did not move is not fitted again."""
+    cones by circle and silhouette, so that a sphere that did not move is not fitted
+    again."""
     if f_px is None:
         return None
     cache = {} if cache is None else cache
-    for s in spheres:
-        key = (tuple(s.center_px), float(s.radius_px))
+    keys = [(tuple(s.center_px), float(s.radius_px), s.rim, s.silhouette_quantile)
+            for s in spheres]  # what the cone is read from
+    for s, key in zip(spheres, keys, strict=True):
         if key not in cache:
             cache[key] = sphere_cone(scan, s, f_px)
-    return [cache[(tuple(s.center_px), float(s.radius_px))] for s in spheres]
+    return [cache[key] for key in keys]
 
 
 def sphere_outlines(scan: StackScan, spheres: list[Sphere], f_px: float | None, *,

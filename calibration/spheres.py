@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from calibration.circle import CircleFit, fit_circle, radial_edge_points
-from calibration.reflection import directions_orthographic, directions_perspective
+from calibration.horizon import clears_horizon, is_mirrored_horizon
 from calibration.rim_profile import fresnel_rim
 from calibration.scan import RegisteredScan, StackScan, registered_view
 
@@ -199,49 +199,6 @@ def _search_circle(maps, c0: np.ndarray, extent: float, r_lo: float, r_hi: float
     return centre, r_best, score
 
 
-#: a highlight whose light would come from this far below the horizon (deg) shows that
-#: a circle is not the rim, when a fraction of a trail's frames show it; "none" allows a
-#: stray spot
-_BELOW_HORIZON_DEG = 5.0
-_HORIZON_FRAMES = 0.15
-_HORIZON_NONE = 0.02
-
-
-def _below_horizon(scan: StackScan, trail: np.ndarray, centre, radius: float,
-                   f_px: float | None) -> float:
-    """The fraction of the trail's frames (those with a spot in the circle) whose every spot
-    in it gives a light more than :data:`_BELOW_HORIZON_DEG` below the horizon, if the
-    circle (reduced pixels) were the sphere's rim: orthographic, or pinhole with ``f_px``.
-    ``trail``: (K, 3) spots (u, v, frame)."""
-    pts, frames = trail[:, :2], trail[:, 2]
-    inside = np.hypot(*(pts - centre).T) <= 1.02 * radius
-    if not inside.any():
-        return 0.0
-    c_full, r_full = scan.to_full(centre), radius * float(scan.scale)
-    hl = scan.to_full(pts[inside])
-    if f_px is None:
-        dirs = directions_orthographic(c_full, r_full, hl)
-    else:
-        dirs = directions_perspective(c_full, r_full, hl, size_px=scan.size_px, f_px=f_px)
-    fr = frames[inside]
-    above = dirs[:, 2] >= -np.sin(np.radians(_BELOW_HORIZON_DEG))
-    seen = np.unique(fr)
-    return len(np.setdiff1d(seen, fr[above])) / len(seen)
-
-
-def _beyond_horizon(scan: StackScan, trail: np.ndarray, centre, radius: float,
-                    f_px: float | None) -> bool:
-    """Whether a circle is a mirrored horizon, not a rim: it puts the lights of
-    :data:`_HORIZON_FRAMES` of the trail's frames below the horizon, and (almost) no
-    frame's spots lie outside it."""
-    frames = trail[:, 2]
-    near = np.hypot(*(trail[:, :2] - centre).T) <= 1.02 * radius
-    seen = np.unique(frames)
-    outside = len(np.setdiff1d(seen, frames[near])) / len(seen)
-    return (outside <= _HORIZON_NONE
-            and _below_horizon(scan, trail, centre, radius, f_px) >= _HORIZON_FRAMES)
-
-
 def _highlight_compactness(red: np.ndarray, med: np.ndarray, centre, radius: float) -> float:
     """Median over frames of the number of blobs above 30 % of the peak excess in the disc."""
     h, w = med.shape
@@ -318,10 +275,10 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0, max_spheres:
         # lies beyond it (a drifting stack's spots spread past any circle), the rim lies
         # further out, where a circle puts none there
         o_hi = min(1.6 * radius, 0.3 * min(h, w))
-        if o_hi > 1.3 * radius and _beyond_horizon(scan, sel, centre, radius, f_px):
+        if o_hi > 1.3 * radius and is_mirrored_horizon(scan, sel, centre, radius, f_px):
             o_centre, o_radius, o_score = _search_circle(maps, centre, 0.15 * radius,
                                                          1.25 * radius, o_hi, (h, w))
-            if _below_horizon(scan, sel, o_centre, o_radius, f_px) <= _HORIZON_NONE:
+            if clears_horizon(scan, sel, o_centre, o_radius, f_px):
                 centre, radius, score = o_centre, o_radius, o_score
         inside = np.hypot(*(pts - centre).T) <= 1.02 * radius
         frames_inside = len(np.unique(sel[inside, 2]))

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from calibration.spheres import _below_horizon, stack_quantile
+from calibration.horizon import horizon_fractions
+from calibration.spheres import stack_quantile
 
 
 class _Scan:
@@ -35,10 +36,10 @@ def _ring_trail(radius_px: float, elevations_deg, centre=(256.0, 256.0)) -> np.n
 def test_the_mirrored_horizon_puts_the_low_lights_below_it():
     trail = _ring_trail(60.0, [10, 20, 35, 50, 70, 90])
     c = np.array([256.0, 256.0])
-    assert _below_horizon(_Scan(), trail, c, 60.0, None) == 0.0
+    assert horizon_fractions(_Scan(), trail, c, 60.0, None) == (0.0, 0.0)
     # the horizon circle r/√2: the 10° and 20° rings (16 of 48 frames) fall below it
     # (at −41° and −18°; the 35° ring comes out at +8°)
-    low = _below_horizon(_Scan(), trail, c, 60.0 / np.sqrt(2.0), None)
+    low, _outside = horizon_fractions(_Scan(), trail, c, 60.0 / np.sqrt(2.0), None)
     assert low == pytest.approx(16 / 48)
 
 
