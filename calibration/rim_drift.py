@@ -12,6 +12,7 @@ import numpy as np
 
 from calibration.scan import StackScan
 from calibration.spheres import Sphere, crop_box
+from calibration.stack_stats import stack_median
 
 _TRUSTED_DRIFT_PX = 3.0  # shifts above this are used without the rim check
 
@@ -35,8 +36,6 @@ def _sphere_shift(native: np.ndarray, ref_grad: np.ndarray, frame: int) -> np.nd
 
 def _rim_reference(scan: StackScan, sphere: Sphere) -> tuple[np.ndarray, np.ndarray]:
     """A sphere's native crop of every frame and the gradient image of their median."""
-    from calibration.spheres import stack_median
-
     native = scan.crop_stack(crop_box(sphere.center_px, sphere.radius_px, scan.size_px,
                                       margin=1.3))
     return native, _grad(stack_median(native))

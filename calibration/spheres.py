@@ -1,11 +1,11 @@
-"""Finding reflective spheres in a stack and fitting their silhouettes (CALIBRATION.md §1a).
+"""Reflective spheres: their record, and their silhouettes fitted to sub-pixel on
+full-resolution crops of the stack (CALIBRATION.md §1a).
 
-Detection works on the reduced stack of a :class:`~calibration.scan.StackScan`: every frame's
-bright specular spots (much brighter than the pixel's median over the stack) are collected,
-spots from many frames that cluster in one place form a highlight trail, and the circle around
-each trail is found by a search over centre and radius for the strongest radial edge of the
-stack's max and median images. Refinement casts rays on full-resolution crops and fits a
-robust geometric circle.
+:func:`find_spheres` detects the spheres (:mod:`calibration.sphere_detect`) and refines
+each: rays on crops of the stack's max and of a silhouette image, and a robust geometric
+circle through their edge points. On a drifting stack the spheres are fitted again on the
+registered stack (:func:`refit_registered`), on a still one on a quantile clear of the
+contact shadow (:func:`refit_still`).
 """
 
 from __future__ import annotations
@@ -16,9 +16,11 @@ import cv2
 import numpy as np
 
 from calibration.circle import CircleFit, fit_circle, radial_edge_points
-from calibration.horizon import clears_horizon, is_mirrored_horizon
+from calibration.circle_search import radial_grad_maps, search_circle
 from calibration.rim_profile import fresnel_rim
 from calibration.scan import RegisteredScan, StackScan, registered_view
+from calibration.sphere_detect import detect_spheres
+from calibration.stack_stats import stack_median, stack_quantile
 
 
 @dataclass(frozen=True)
@@ -40,268 +42,6 @@ class Sphere:
     rim: str = "edge"
     silhouette_quantile: float = 0.5
 
-
-# ------------------------------------------------------------------------ detection
-
-def stack_median(stack: np.ndarray, *, rows: int = 64) -> np.ndarray:
-    """Per-pixel median over axis 0 of an (N, H, W) stack, in row bands (float32)."""
-    n, h, w = stack.shape
-    out = np.empty((h, w), np.float32)
-    k = n // 2
-    for v0 in range(0, h, rows):
-        band = np.ascontiguousarray(stack[:, v0:v0 + rows].reshape(n, -1).T, dtype=np.float32)
-        part = np.partition(band, (k - 1, k) if n % 2 == 0 else k, axis=1)
-        med = part[:, k] if n % 2 else 0.5 * (part[:, k - 1] + part[:, k])
-        out[v0:v0 + rows] = med.reshape(-1, w)
-    return out
-
-
-def stack_quantile(stack: np.ndarray, q: float) -> np.ndarray:
-    """Per-pixel ``q``-quantile over axis 0 of an (N, H, W) stack, interpolated linearly
-    between ranks as ``np.percentile`` does (float32)."""
-    n = stack.shape[0]
-    x = q * (n - 1)
-    lo, hi = int(np.floor(x)), int(np.ceil(x))
-    part = np.partition(np.asarray(stack, np.float32), (lo, hi), axis=0)
-    return (part[lo] + (x - lo) * (part[hi] - part[lo])).astype(np.float32)
-
-
-#: spots kept per frame (the largest; more let a textured background's specks spread the
-#: marble's trail, fewer let a metal relief's glints crowd out a sphere's highlight), and
-#: the link distances of a trail (fractions of the frame's larger side)
-_SPOTS_PER_FRAME = 16
-_LINK_FRACTIONS = (0.02, 0.05, 0.12)
-
-
-def _spots(reduced: np.ndarray, med: np.ndarray, *, max_area: int) -> np.ndarray:
-    """(K, 3) spot centroids (u, v, frame) in reduced coordinates."""
-    eps = 0.02 * max(float(np.percentile(reduced.max(axis=0), 99.5)), 1e-4)
-    out = []
-    for i in range(reduced.shape[0]):
-        y = reduced[i]
-        d = y - med
-        top = float(d.max())
-        if top <= eps:
-            continue
-        mask = ((d > 0.4 * top) & (y > 10.0 * med + eps)).astype(np.uint8)
-        n, _lab, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        if n <= 1:
-            continue
-        # the largest spots small enough to be a highlight: a glossy relief's glints must
-        # not crowd the spheres' highlights out (and areas above max_area are not spots)
-        areas = stats[1:, cv2.CC_STAT_AREA]
-        small = np.flatnonzero(areas <= max_area)
-        for k in small[np.argsort(-areas[small])][:_SPOTS_PER_FRAME]:
-            out.append((cents[k + 1][0], cents[k + 1][1], i))
-    return np.asarray(out, dtype=np.float64).reshape(-1, 3)
-
-
-def _weighted_quantile(x: np.ndarray, weight: np.ndarray, q: float) -> float:
-    """The value below which a fraction ``q`` of the total weight lies."""
-    order = np.argsort(x)
-    cum = np.cumsum(weight[order])
-    return float(x[order][np.searchsorted(cum, q * cum[-1])])
-
-
-def _trails(spots: np.ndarray, shape: tuple[int, int]) -> list[np.ndarray]:
-    """Groups of spots that may be one sphere's highlight trail, linked at several distances.
-
-    Few lights on a large sphere leave highlights far apart, so a trail linked at 2 % of
-    the frame breaks up; linked at 5 % and 12 % it holds together (and may take in a
-    neighbour's glints: the circle search and the checks after it sort that out). Spots
-    up to twice the link distance + 2 px apart are linked (as the pixel discs of that
-    radius that an 8-connected dilation joins).
-    """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
-    tree = cKDTree(spots[:, :2])
-    groups: list[np.ndarray] = []
-    seen: set[bytes] = set()
-    for frac in _LINK_FRACTIONS:
-        link = max(3, int(round(frac * max(shape))))
-        pairs = tree.query_pairs(2.0 * link + 2.0, output_type="ndarray")
-        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
-                           shape=(len(spots),) * 2)
-        ncl, labels = connected_components(graph, directed=False)
-        for k in range(ncl):
-            member = labels == k
-            key = np.packbits(member).tobytes()
-            if key not in seen:  # the same group at a longer link: searched once
-                seen.add(key)
-                groups.append(spots[member])
-    return groups
-
-
-def _radial_grad_maps(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    sm = cv2.GaussianBlur(img.astype(np.float32), (0, 0), 1.0)
-    gx = cv2.Sobel(sm, cv2.CV_32F, 1, 0, ksize=3) / 8.0
-    gy = cv2.Sobel(sm, cv2.CV_32F, 0, 1, ksize=3) / 8.0
-    mag = np.hypot(gx, gy)
-    norm = float(np.percentile(mag, 99.0)) or 1.0
-    return gx / norm, gy / norm
-
-
-def _circle_scores(maps, centres: np.ndarray, radii: np.ndarray, n_ang: int = 72) -> np.ndarray:
-    """Score (C, R): mean over angles of the clipped radial gradient magnitude, plus a
-    tie-break of at most 0.01.
-
-    The clip (at the frame's 99th-percentile gradient) keeps one glint's edge from making a
-    circle; but a small sphere's whole rim is above it, and so are the highlight spots that
-    fill its disc in the max image: circles inside the rim or a few px off it then tie with
-    it (the search drifted along such a tie 9 px off a 40 px sphere, or settled on a
-    circle through the spots). The tie-break is the rim's consistency: in each of 8
-    sectors the signed radial gradient keeps one sign along a rim (dark inside, or bright
-    inside; the sign may change between sectors, against a background partly darker and
-    partly brighter than the sphere) and cancels across spots: |sum| / sum of |values|.
-    """
-    ang = np.linspace(0, 2 * np.pi, n_ang, endpoint=False)
-    ca, sa = np.cos(ang), np.sin(ang)
-    uu = centres[:, 0, None, None] + radii[None, :, None] * ca[None, None, :]
-    vv = centres[:, 1, None, None] + radii[None, :, None] * sa[None, None, :]
-    best = None
-    mu = uu.reshape(-1, n_ang).astype(np.float32)
-    mv = vv.reshape(-1, n_ang).astype(np.float32)
-    sectors = 8 if n_ang % 8 == 0 else 1
-    for gx, gy in maps:
-        sx = cv2.remap(gx, mu, mv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        sy = cv2.remap(gy, mu, mv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        signed = sx.reshape(uu.shape) * ca + sy.reshape(uu.shape) * sa
-        by_sector = signed.reshape(*uu.shape[:2], sectors, -1)
-        consistency = (np.abs(by_sector.sum(axis=3))
-                       / (np.abs(by_sector).sum(axis=3) + 1e-9)).mean(axis=2)
-        s = np.clip(np.abs(signed), 0, 1).mean(axis=2) + 0.01 * consistency
-        best = s if best is None else np.maximum(best, s)
-    return best
-
-
-def _search_circle(maps, c0: np.ndarray, extent: float, r_lo: float, r_hi: float,
-                   shape: tuple[int, int]) -> tuple[np.ndarray, float, float]:
-    """Coarse-to-fine search of the circle with the strongest radial edge."""
-    half = 0.6 * extent + 2.0
-    step = max(0.5, half / 4.0)
-    rstep = max(0.5, r_lo / 20.0)
-    centre = c0.astype(np.float64)
-    radii = np.arange(r_lo, r_hi + rstep, rstep)
-    score = 0.0
-    r_best = float(radii[0])
-    for _ in range(4):
-        offs = np.arange(-half, half + 1e-9, step)
-        cu, cv = np.meshgrid(centre[0] + offs, centre[1] + offs)
-        cs = np.column_stack([cu.ravel(), cv.ravel()])
-        sc = _circle_scores(maps, cs, radii, n_ang=48)
-        ci, ri = np.unravel_index(np.argmax(sc), sc.shape)
-        centre, r_best, score = cs[ci], float(radii[ri]), float(sc[ci, ri])
-        half, step = 2 * step, step / 2.0
-        radii = np.arange(max(r_lo, r_best - 2 * rstep), r_best + 2 * rstep + 1e-9, rstep / 2)
-        rstep /= 2
-    return centre, r_best, score
-
-
-def _highlight_compactness(red: np.ndarray, med: np.ndarray, centre, radius: float) -> float:
-    """Median over frames of the number of blobs above 30 % of the peak excess in the disc."""
-    h, w = med.shape
-    m = int(np.ceil(radius)) + 1
-    u0, v0 = max(0, int(centre[0]) - m), max(0, int(centre[1]) - m)
-    u1, v1 = min(w, int(centre[0]) + m + 1), min(h, int(centre[1]) + m + 1)
-    yy, xx = np.mgrid[v0:v1, u0:u1]
-    disc = (xx - centre[0]) ** 2 + (yy - centre[1]) ** 2 <= (0.8 * radius) ** 2
-    if disc.sum() < 5:
-        return 1.0
-    counts = []
-    for f in red[:, v0:v1, u0:u1]:
-        ex = np.where(disc, f - med[v0:v1, u0:u1], 0.0)
-        peak = float(ex.max())
-        if peak <= 0:
-            continue
-        n, _l, st, _c = cv2.connectedComponentsWithStats((ex > 0.3 * peak).astype(np.uint8))
-        counts.append(int((st[1:, cv2.CC_STAT_AREA] >= 2).sum()))
-    return float(np.median(counts)) if counts else 99.0
-
-
-def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0, max_spheres: int = 8,
-                   f_px: float | None = None
-                   ) -> list[tuple[tuple[float, float], float, float]]:
-    """Rough spheres from the stack: [((u, v), radius_px, score)] in full-resolution pixels.
-
-    A sphere needs a highlight trail (specular spots from at least a quarter of the frames,
-    at least 4) and a circular edge around it in the max or median image.
-    """
-    red = scan.reduced
-    n, h, w = red.shape
-    s = float(scan.scale)
-    mx = red.max(axis=0)
-    # spots only need coarse positions and the median only a coarse map: on big stacks
-    # both are computed at half resolution
-    if max(h, w) > 700:
-        half = np.stack([cv2.resize(f, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
-                         for f in red])
-        med_half = stack_median(half)
-        med = cv2.resize(med_half, (w, h), interpolation=cv2.INTER_LINEAR)
-        spots = _spots(half, med_half, max_area=max(9, int(0.0005 * h * w)))
-        spots[:, :2] = spots[:, :2] * 2.0 + 0.5
-        del half
-    else:
-        med = stack_median(red)
-        spots = _spots(red, med, max_area=max(9, int(0.002 * h * w)))
-    if len(spots) == 0:
-        return []
-    eps = 0.01 * max(float(np.percentile(mx, 99.5)), 1e-4)
-    maps = [_radial_grad_maps(np.log(mx + eps)), _radial_grad_maps(np.log(med + eps))]
-    found = []
-    min_frames = max(4, int(np.ceil(0.25 * n)))
-    for sel in _trails(spots, (h, w)):
-        frames, inverse, count = np.unique(sel[:, 2], return_inverse=True,
-                                           return_counts=True)
-        if len(frames) < min_frames or len(sel) > 8 * len(frames):
-            continue
-        pts = sel[:, :2]
-        # the extent weighs each frame as one: a sphere leaves one spot a frame, and a frame
-        # of many glints (a glossy relief's, or an object's own) must not spread the trail
-        # (the centre stays the plain median: on the coin's glass balls, whose refracted
-        # highlights fill frames of their own, the weighted one led to the inner disc)
-        weight = 1.0 / count[inverse]
-        c0 = np.median(pts, axis=0)
-        extent = _weighted_quantile(np.hypot(*(pts - c0).T), weight, 0.9) + 1.0
-        r_lo = max(extent * 0.55, min_radius_px / s, 3.0)
-        r_hi = min(max(extent / 0.3, 1.5 * r_lo), 0.3 * min(h, w))
-        if r_hi <= r_lo:
-            continue
-        centre, radius, score = _search_circle(maps, c0, extent, r_lo, r_hi, (h, w))
-        # a mirror showing the base plane, or a glossy sphere's Fresnel band, has a strong
-        # concentric edge at the reflected horizon (≈ r / √2) where the plane meets the
-        # dark dome: if the circle would put lights below the horizon while no frame's spot
-        # lies beyond it (a drifting stack's spots spread past any circle), the rim lies
-        # further out, where a circle puts none there
-        o_hi = min(1.6 * radius, 0.3 * min(h, w))
-        if o_hi > 1.3 * radius and is_mirrored_horizon(scan, sel, centre, radius, f_px):
-            o_centre, o_radius, o_score = _search_circle(maps, centre, 0.15 * radius,
-                                                         1.25 * radius, o_hi, (h, w))
-            if clears_horizon(scan, sel, o_centre, o_radius, f_px):
-                centre, radius, score = o_centre, o_radius, o_score
-        inside = np.hypot(*(pts - centre).T) <= 1.02 * radius
-        frames_inside = len(np.unique(sel[inside, 2]))
-        if frames_inside < max(min_frames, 0.6 * len(frames)):
-            continue
-        # a mirror sphere shows one compact highlight per frame; a glossy object (a coin)
-        # shows many glints at once
-        compact = _highlight_compactness(red, med, centre, radius)
-        if compact > 3:
-            continue
-        full = scan.to_full(centre)
-        found.append(((float(full[0]), float(full[1])), float(radius * s),
-                      score * frames_inside))
-    found.sort(key=lambda t: -t[2])
-    # drop overlapping candidates
-    keep: list = []
-    for f in found:
-        if all(np.hypot(f[0][0] - g[0][0], f[0][1] - g[0][1]) > f[1] + g[1] for g in keep):
-            keep.append(f)
-    return keep[:max_spheres]
-
-
-# ------------------------------------------------------------------------ refinement
 
 def crop_box(center_px, radius_px: float, size_px: tuple[int, int], *,
              margin: float = 1.35) -> tuple[int, int, int, int]:
@@ -472,8 +212,8 @@ def _search_registered(scan: StackScan, shifts_px: np.ndarray, old: Sphere
                                           (2 * m, 2 * m)) for i in range(n)])
     mx, med = crop.max(axis=0), stack_median(crop)
     eps = 0.01 * max(float(np.percentile(mx, 99.5)), 1e-4)
-    maps = [_radial_grad_maps(np.log(mx + eps)), _radial_grad_maps(np.log(med + eps))]
-    centre, radius, _score = _search_circle(maps, c - (u0, v0), 0.3 * r + 0.5 * drift,
+    maps = [radial_grad_maps(np.log(mx + eps)), radial_grad_maps(np.log(med + eps))]
+    centre, radius, _score = search_circle(maps, c - (u0, v0), 0.3 * r + 0.5 * drift,
                                             max(0.75 * r, 3.0), r_hi, crop.shape[1:])
     full = scan.to_full(centre + (u0, v0))
     return (float(full[0]), float(full[1])), float(radius * s)

@@ -242,7 +242,7 @@ def _drift_scenes(tmp_path_factory):
 
 def _entry(folder):
     """calibrate() with the true spheres given (sphere detection on a drifting stack is
-    spheres.py's and is not tested here); returns the result, true drifts and lights."""
+    tested in test_spheres_scenes.py); returns the result, true drifts and lights."""
     from _scenes import truth
 
     from calibration.entry import CalibrationOptions, calibrate

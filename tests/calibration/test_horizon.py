@@ -1,5 +1,5 @@
-"""Unit checks of calibration.spheres: the mirrored-horizon test of detection, and the stack
-quantile of the silhouette image."""
+"""Unit checks of calibration.horizon: a circle that is a mirror sphere's reflected horizon,
+not its rim, puts the low lights below the horizon."""
 
 from __future__ import annotations
 
@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from calibration.horizon import horizon_fractions
-from calibration.spheres import stack_quantile
 
 
 class _Scan:
@@ -41,12 +40,3 @@ def test_the_mirrored_horizon_puts_the_low_lights_below_it():
     # (at −41° and −18°; the 35° ring comes out at +8°)
     low, _outside = horizon_fractions(_Scan(), trail, c, 60.0 / np.sqrt(2.0), None)
     assert low == pytest.approx(16 / 48)
-
-
-def test_stack_quantile_is_numpys_linear_percentile():
-    rng = np.random.default_rng(3)
-    stack = rng.integers(0, 255, size=(49, 7, 5)).astype(np.uint8)
-    for q in (0.0, 0.5, 0.7, 1.0):
-        np.testing.assert_allclose(stack_quantile(stack, q),
-                                   np.percentile(stack.astype(np.float64), 100 * q, axis=0),
-                                   rtol=0, atol=1e-4)

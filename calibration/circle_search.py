@@ -1,0 +1,77 @@
+"""Searching the circle with the strongest radial edge around a point (CALIBRATION.md §1a):
+the coarse step of sphere detection, before rays on full-resolution crops refine it.
+
+The edge maps are the x and y gradients of an image, normalised by its 99th-percentile
+gradient magnitude (:func:`radial_grad_maps`); a circle's score is read from one or more
+such maps at once, in the maps' pixels.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+
+def radial_grad_maps(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    sm = cv2.GaussianBlur(img.astype(np.float32), (0, 0), 1.0)
+    gx = cv2.Sobel(sm, cv2.CV_32F, 1, 0, ksize=3) / 8.0
+    gy = cv2.Sobel(sm, cv2.CV_32F, 0, 1, ksize=3) / 8.0
+    mag = np.hypot(gx, gy)
+    norm = float(np.percentile(mag, 99.0)) or 1.0
+    return gx / norm, gy / norm
+
+
+def circle_scores(maps, centres: np.ndarray, radii: np.ndarray, n_ang: int = 72) -> np.ndarray:
+    """Score (C, R): mean over angles of the clipped radial gradient magnitude, plus a
+    tie-break of at most 0.01.
+
+    The clip (at the frame's 99th-percentile gradient) keeps one glint's edge from making a
+    circle; but a small sphere's whole rim is above it, and so are the highlight spots that
+    fill its disc in the max image: circles inside the rim or a few px off it then tie with
+    it (the search drifted along such a tie 9 px off a 40 px sphere, or settled on a
+    circle through the spots). The tie-break is the rim's consistency: in each of 8
+    sectors the signed radial gradient keeps one sign along a rim (dark inside, or bright
+    inside; the sign may change between sectors, against a background partly darker and
+    partly brighter than the sphere) and cancels across spots: |sum| / sum of |values|.
+    """
+    ang = np.linspace(0, 2 * np.pi, n_ang, endpoint=False)
+    ca, sa = np.cos(ang), np.sin(ang)
+    uu = centres[:, 0, None, None] + radii[None, :, None] * ca[None, None, :]
+    vv = centres[:, 1, None, None] + radii[None, :, None] * sa[None, None, :]
+    best = None
+    mu = uu.reshape(-1, n_ang).astype(np.float32)
+    mv = vv.reshape(-1, n_ang).astype(np.float32)
+    sectors = 8 if n_ang % 8 == 0 else 1
+    for gx, gy in maps:
+        sx = cv2.remap(gx, mu, mv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        sy = cv2.remap(gy, mu, mv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        signed = sx.reshape(uu.shape) * ca + sy.reshape(uu.shape) * sa
+        by_sector = signed.reshape(*uu.shape[:2], sectors, -1)
+        consistency = (np.abs(by_sector.sum(axis=3))
+                       / (np.abs(by_sector).sum(axis=3) + 1e-9)).mean(axis=2)
+        s = np.clip(np.abs(signed), 0, 1).mean(axis=2) + 0.01 * consistency
+        best = s if best is None else np.maximum(best, s)
+    return best
+
+
+def search_circle(maps, c0: np.ndarray, extent: float, r_lo: float, r_hi: float,
+                   shape: tuple[int, int]) -> tuple[np.ndarray, float, float]:
+    """Coarse-to-fine search of the circle with the strongest radial edge."""
+    half = 0.6 * extent + 2.0
+    step = max(0.5, half / 4.0)
+    rstep = max(0.5, r_lo / 20.0)
+    centre = c0.astype(np.float64)
+    radii = np.arange(r_lo, r_hi + rstep, rstep)
+    score = 0.0
+    r_best = float(radii[0])
+    for _ in range(4):
+        offs = np.arange(-half, half + 1e-9, step)
+        cu, cv = np.meshgrid(centre[0] + offs, centre[1] + offs)
+        cs = np.column_stack([cu.ravel(), cv.ravel()])
+        sc = circle_scores(maps, cs, radii, n_ang=48)
+        ci, ri = np.unravel_index(np.argmax(sc), sc.shape)
+        centre, r_best, score = cs[ci], float(radii[ri]), float(sc[ci, ri])
+        half, step = 2 * step, step / 2.0
+        radii = np.arange(max(r_lo, r_best - 2 * rstep), r_best + 2 * rstep + 1e-9, rstep / 2)
+        rstep /= 2
+    return centre, r_best, score
