@@ -21,6 +21,32 @@ def radial_grad_maps(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return gx / norm, gy / norm
 
 
+def edge_maps(mx: np.ndarray, med: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The edge maps of a stack's max and median images, taken on their logs: a rim is as
+    strong against a dark background as against a bright one."""
+    eps = 0.01 * max(float(np.percentile(mx, 99.5)), 1e-4)
+    return [radial_grad_maps(np.log(mx + eps)), radial_grad_maps(np.log(med + eps))]
+
+
+def without_disc(maps, centre, radius: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The edge maps with a disc zeroed (copies): a circle searched outside an edge that is
+    known not to be the rim must not gain by running along it on one side (outside a
+    chrome sphere's mirrored horizon, a circle slid 11 px off a 64 px sphere that way)."""
+    h, w = maps[0][0].shape
+    m = int(np.ceil(radius)) + 1
+    u0, v0 = max(0, int(centre[0]) - m), max(0, int(centre[1]) - m)
+    u1, v1 = min(w, int(centre[0]) + m + 1), min(h, int(centre[1]) + m + 1)
+    yy, xx = np.mgrid[v0:v1, u0:u1]
+    disc = (xx - centre[0]) ** 2 + (yy - centre[1]) ** 2 <= radius ** 2
+    out = []
+    for gx, gy in maps:
+        gx, gy = gx.copy(), gy.copy()
+        gx[v0:v1, u0:u1][disc] = 0.0
+        gy[v0:v1, u0:u1][disc] = 0.0
+        out.append((gx, gy))
+    return out
+
+
 def circle_scores(maps, centres: np.ndarray, radii: np.ndarray, n_ang: int = 72) -> np.ndarray:
     """Score (C, R): mean over angles of the clipped radial gradient magnitude, plus a
     tie-break of at most 0.01.
@@ -55,7 +81,7 @@ def circle_scores(maps, centres: np.ndarray, radii: np.ndarray, n_ang: int = 72)
 
 
 def search_circle(maps, c0: np.ndarray, extent: float, r_lo: float, r_hi: float,
-                   shape: tuple[int, int]) -> tuple[np.ndarray, float, float]:
+                  shape: tuple[int, int]) -> tuple[np.ndarray, float, float]:
     """Coarse-to-fine search of the circle with the strongest radial edge."""
     half = 0.6 * extent + 2.0
     step = max(0.5, half / 4.0)

@@ -274,7 +274,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
                 if not opt.spheres and np.abs(graph_raw).max() > SMEAR_PX:
                     # the drift smears the rims in the stack statistics: find the spheres
                     # again on the stack seen registered by the measured drift
-                    spheres, k = refit_registered(scan, spheres, graph_raw)
+                    spheres, k = refit_registered(scan, spheres, graph_raw, f_px=f_px)
                     steps.append(Step("find_spheres_registered", k > 0,
                                       f"{k} of {len(spheres)} sphere(s) refitted on the stack "
                                       f"registered by the measured drift (max "

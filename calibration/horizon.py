@@ -47,16 +47,14 @@ def horizon_fractions(scan: StackScan, trail: np.ndarray, centre, radius: float,
     return len(np.setdiff1d(seen, fr[above])) / len(seen), outside
 
 
-def is_mirrored_horizon(scan: StackScan, trail: np.ndarray, centre, radius: float,
-                        f_px: float | None) -> bool:
-    """The circle puts the lights of :data:`_HORIZON_FRAMES` of the trail's frames below
-    the horizon, and (almost) no frame's spots lie outside it (a drifting stack's spots
-    spread past any circle)."""
-    below, outside = horizon_fractions(scan, trail, centre, radius, f_px)
+def is_mirrored_horizon(below: float, outside: float) -> bool:
+    """From a circle's :func:`horizon_fractions`: it puts the lights of
+    :data:`_HORIZON_FRAMES` of the trail's frames below the horizon, and (almost) no frame's
+    spots lie outside it (a drifting stack's spots spread past any circle)."""
     return outside <= _HORIZON_NONE and below >= _HORIZON_FRAMES
 
 
-def clears_horizon(scan: StackScan, trail: np.ndarray, centre, radius: float,
-                   f_px: float | None) -> bool:
-    """The circle puts (almost) no light below the horizon."""
-    return horizon_fractions(scan, trail, centre, radius, f_px)[0] <= _HORIZON_NONE
+def clears_horizon(below: float) -> bool:
+    """From a circle's fraction of frames below the horizon (:func:`horizon_fractions`):
+    it puts (almost) no light there."""
+    return below <= _HORIZON_NONE

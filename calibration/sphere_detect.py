@@ -13,8 +13,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from calibration.circle_search import radial_grad_maps, search_circle
-from calibration.horizon import clears_horizon, is_mirrored_horizon
+from calibration.circle_search import edge_maps, search_circle, without_disc
+from calibration.horizon import clears_horizon, horizon_fractions, is_mirrored_horizon
 from calibration.scan import StackScan
 from calibration.stack_stats import stack_median
 
@@ -25,8 +25,10 @@ _SPOTS_PER_FRAME = 16
 _LINK_FRACTIONS = (0.02, 0.05, 0.12)
 
 
-def _spots(reduced: np.ndarray, med: np.ndarray, *, max_area: int) -> np.ndarray:
-    """(K, 3) spot centroids (u, v, frame) in reduced coordinates."""
+def highlight_spots(reduced: np.ndarray, med: np.ndarray, *, max_area: int) -> np.ndarray:
+    """(K, 3) centroids (u, v, frame) of each frame's specular spots (pixels far brighter
+    than their median ``med`` over the stack, in blobs of at most ``max_area`` px), in the
+    stack's pixels."""
     eps = 0.02 * max(float(np.percentile(reduced.max(axis=0), 99.5)), 1e-4)
     out = []
     for i in range(reduced.shape[0]):
@@ -107,6 +109,49 @@ def _highlight_compactness(red: np.ndarray, med: np.ndarray, centre, radius: flo
     return float(np.median(counts)) if counts else 99.0
 
 
+#: how far out the mirrored horizon's edge is masked when the rim is searched outside it
+#: (fraction of its radius; :func:`beyond_mirrored_horizon`)
+_MASK_ORTHOGRAPHIC = 1.2
+_MASK_PINHOLE = 1.05
+
+
+def beyond_mirrored_horizon(scan: StackScan, maps, trail: np.ndarray, centre, radius: float,
+                            score: float, f_px: float | None, *, origin=(0.0, 0.0)
+                            ) -> tuple[np.ndarray, float, float]:
+    """The circle (centre, radius, score) of a sphere's rim, given the strongest circle
+    around its highlight ``trail`` (spots in the reduced stack's pixels).
+
+    A mirror showing the base plane, or a glossy sphere's Fresnel band, has a strong
+    concentric edge at the reflected horizon (≈ r / √2) where the plane meets the dark
+    dome. If the circle would put lights below the horizon while no frame's spot lies
+    beyond it (a drifting stack's spots spread past any circle: there the test is made
+    again on the registered stack, :func:`calibration.spheres.refit_registered`), the rim
+    is searched further out (1.25–1.6×) and taken where a circle puts (almost) no light
+    below the horizon (:func:`~calibration.horizon.clears_horizon`). The horizon's own
+    edge is masked out for that search (a circle slid along it on one side), out to 1.2×
+    with an orthographic camera, where the rim is concentric with it, and to 1.05× under a
+    pinhole camera, where off axis it is not (1.2× hid the rim of 65 px chrome spheres 35°
+    off axis: lights 1.3° -> 26°). ``maps`` and the circle
+    are in pixels of the reduced stack less ``origin`` (a crop's corner).
+    """
+    org = np.asarray(origin, np.float64)
+    h, w = scan.reduced.shape[1:]
+    o_hi = min(1.6 * radius, 0.3 * min(h, w))
+    if o_hi <= 1.3 * radius:
+        return centre, radius, score
+    below, outside = horizon_fractions(scan, trail, centre + org, radius, f_px)
+    if not is_mirrored_horizon(below, outside):
+        return centre, radius, score
+    mask = (_MASK_ORTHOGRAPHIC if f_px is None else _MASK_PINHOLE) * radius
+    o_centre, o_radius, o_score = search_circle(without_disc(maps, centre, mask), centre,
+                                                0.15 * radius, 1.25 * radius, o_hi,
+                                                maps[0][0].shape)
+    o_below, _o_outside = horizon_fractions(scan, trail, o_centre + org, o_radius, f_px)
+    if clears_horizon(o_below):
+        return o_centre, o_radius, o_score
+    return centre, radius, score
+
+
 def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0, max_spheres: int = 8,
                    f_px: float | None = None
                    ) -> list[tuple[tuple[float, float], float, float]]:
@@ -126,16 +171,15 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0, max_spheres:
                          for f in red])
         med_half = stack_median(half)
         med = cv2.resize(med_half, (w, h), interpolation=cv2.INTER_LINEAR)
-        spots = _spots(half, med_half, max_area=max(9, int(0.0005 * h * w)))
+        spots = highlight_spots(half, med_half, max_area=max(9, int(0.0005 * h * w)))
         spots[:, :2] = spots[:, :2] * 2.0 + 0.5
         del half
     else:
         med = stack_median(red)
-        spots = _spots(red, med, max_area=max(9, int(0.002 * h * w)))
+        spots = highlight_spots(red, med, max_area=max(9, int(0.002 * h * w)))
     if len(spots) == 0:
         return []
-    eps = 0.01 * max(float(np.percentile(mx, 99.5)), 1e-4)
-    maps = [radial_grad_maps(np.log(mx + eps)), radial_grad_maps(np.log(med + eps))]
+    maps = edge_maps(mx, med)
     found = []
     min_frames = max(4, int(np.ceil(0.25 * n)))
     for sel in _trails(spots, (h, w)):
@@ -156,17 +200,8 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0, max_spheres:
         if r_hi <= r_lo:
             continue
         centre, radius, score = search_circle(maps, c0, extent, r_lo, r_hi, (h, w))
-        # a mirror showing the base plane, or a glossy sphere's Fresnel band, has a strong
-        # concentric edge at the reflected horizon (≈ r / √2) where the plane meets the
-        # dark dome: if the circle would put lights below the horizon while no frame's spot
-        # lies beyond it (a drifting stack's spots spread past any circle), the rim lies
-        # further out, where a circle puts none there
-        o_hi = min(1.6 * radius, 0.3 * min(h, w))
-        if o_hi > 1.3 * radius and is_mirrored_horizon(scan, sel, centre, radius, f_px):
-            o_centre, o_radius, o_score = search_circle(maps, centre, 0.15 * radius,
-                                                         1.25 * radius, o_hi, (h, w))
-            if clears_horizon(scan, sel, o_centre, o_radius, f_px):
-                centre, radius, score = o_centre, o_radius, o_score
+        centre, radius, score = beyond_mirrored_horizon(scan, maps, sel, centre, radius,
+                                                        score, f_px)
         inside = np.hypot(*(pts - centre).T) <= 1.02 * radius
         frames_inside = len(np.unique(sel[inside, 2]))
         if frames_inside < max(min_frames, 0.6 * len(frames)):

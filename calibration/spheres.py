@@ -16,10 +16,10 @@ import cv2
 import numpy as np
 
 from calibration.circle import CircleFit, fit_circle, radial_edge_points
-from calibration.circle_search import radial_grad_maps, search_circle
+from calibration.circle_search import edge_maps, search_circle
 from calibration.rim_profile import fresnel_rim
 from calibration.scan import RegisteredScan, StackScan, registered_view
-from calibration.sphere_detect import detect_spheres
+from calibration.sphere_detect import beyond_mirrored_horizon, detect_spheres, highlight_spots
 from calibration.stack_stats import stack_median, stack_quantile
 
 
@@ -195,12 +195,14 @@ def _rounder(new: Sphere, old: Sphere, gain: float) -> bool:
     return np.isfinite(new.fit_rms_px) and new.fit_rms_px < gain * old.fit_rms_px
 
 
-def _search_registered(scan: StackScan, shifts_px: np.ndarray, old: Sphere
-                       ) -> tuple[tuple[float, float], float]:
+def _search_registered(scan: StackScan, shifts_px: np.ndarray, old: Sphere,
+                       f_px: float | None) -> tuple[tuple[float, float], float]:
     """Strongest circular edge near ``old`` in the reduced stack registered by the shifts
-    (only a crop around the sphere is resampled): full-resolution centre and radius."""
+    (only a crop around the sphere is resampled), past a mirrored horizon
+    (:func:`~calibration.sphere_detect.beyond_mirrored_horizon`: registered, the spots no
+    longer spread past the circle): full-resolution centre and radius."""
     s = float(scan.scale)
-    n = scan.reduced.shape[0]
+    n, h, w = scan.reduced.shape
     c = (np.asarray(old.center_px, np.float64) - scan.offset_px) / s
     r = old.radius_px / s
     # the smeared fit may have shrunk by up to about the largest drift
@@ -211,21 +213,29 @@ def _search_registered(scan: StackScan, shifts_px: np.ndarray, old: Sphere
     crop = np.stack([RegisteredScan._warp(scan.reduced[i], shifts_px[i] / s, (u0, v0),
                                           (2 * m, 2 * m)) for i in range(n)])
     mx, med = crop.max(axis=0), stack_median(crop)
-    eps = 0.01 * max(float(np.percentile(mx, 99.5)), 1e-4)
-    maps = [radial_grad_maps(np.log(mx + eps)), radial_grad_maps(np.log(med + eps))]
-    centre, radius, _score = search_circle(maps, c - (u0, v0), 0.3 * r + 0.5 * drift,
-                                            max(0.75 * r, 3.0), r_hi, crop.shape[1:])
+    maps = edge_maps(mx, med)
+    start = c - (u0, v0)
+    centre, radius, score = search_circle(maps, start, 0.3 * r + 0.5 * drift,
+                                          max(0.75 * r, 3.0), r_hi, crop.shape[1:])
+    spots = highlight_spots(crop, med, max_area=max(9, int(0.002 * h * w)))
+    trail = spots[np.hypot(*(spots[:, :2] - start).T) <= r_hi]
+    trail[:, :2] += (u0, v0)
+    if len(trail):
+        centre, radius, score = beyond_mirrored_horizon(scan, maps, trail, centre, radius,
+                                                        score, f_px, origin=(u0, v0))
     full = scan.to_full(centre + (u0, v0))
     return (float(full[0]), float(full[1])), float(radius * s)
 
 
 def refit_registered(scan: StackScan, spheres: list[Sphere], shifts_px: np.ndarray, *,
-                     search: bool = True, gain: float = 0.8) -> tuple[list[Sphere], int]:
+                     search: bool = True, gain: float = 0.8, f_px: float | None = None
+                     ) -> tuple[list[Sphere], int]:
     """Fit the spheres again on the stack registered to frame 1 by ``shifts_px`` (N, 2).
 
     On a drifting stack the rims smear in the median and max by the drift, and the fit
     shrinks to the disc that every frame covers. With ``search`` the circle is first
-    searched again around each sphere (radius from 0.75× up to the drift's worth larger);
+    searched again around each sphere (radius from 0.75× up to the drift's worth larger,
+    and past a mirrored horizon, which the drift had hidden from detection);
     without it (better shifts, spheres already close) the rim is refined from the current
     circle. A new fit replaces the old one only where its rim fits markedly better (RMS
     below ``gain`` × the old one): a wrong drift must not move a good sphere. Returns the
@@ -235,7 +245,7 @@ def refit_registered(scan: StackScan, spheres: list[Sphere], shifts_px: np.ndarr
     view = registered_view(scan, shifts_px, with_reduced=False)
     out, replaced = [], 0
     for old in spheres:
-        c, r = (_search_registered(scan, shifts_px, old) if search
+        c, r = (_search_registered(scan, shifts_px, old, f_px) if search
                 else (old.center_px, old.radius_px))
         new = refine_sphere(view, c, r, sphere_id=old.id, kind=old.kind, source=old.source)
         if _rounder(new, old, gain):

@@ -284,3 +284,38 @@ def test_small_spheres_on_a_still_stack_are_read_clear_of_their_contact_shadow(
                     np.array([led["direction"] for led in t["lights"]["leds"]]))
     print(f"still stack, 40 px: lights mean {err.mean():.3f}° max {err.max():.3f}°")
     assert err.mean() <= 0.3 and err.max() <= 0.75
+
+
+DRIFTING_MIRRORS = [
+    pytest.param(dict(size_px=(512, 384), spheres=2, sphere_diameter_px=128,
+                      material="ceramic", lights=24, seed=203), 1.0, 4.0,
+                 id="128px-on-ceramic"),
+    pytest.param(dict(size_px=(768, 576), spheres=1, sphere_diameter_px=40,
+                      material="multi", ambient=0.03, lights=24, seed=510), 2.0, 4.0,
+                 id="40px-on-multi"),
+]
+
+
+@pytest.mark.parametrize(("cfg", "mean_deg", "max_deg"), DRIFTING_MIRRORS)
+def test_mirrors_on_a_drifting_stack_found_at_their_rims(tmp_path_factory, cfg, mean_deg,
+                                                         max_deg):
+    """Chrome spheres mirroring the plane, 6 px drift. The drift spreads the highlight
+    spots past the mirrored horizon, so detection cannot tell it from the rim; the
+    spheres are tested again on the stack registered by the measured drift, and the rim
+    is searched outside the horizon with the horizon's own edge masked (unmasked, the
+    circle slid 11 px along it). Measured: 128 px 21.0° / 30.2° mean / max before (radii
+    −18.7 px), 0.54° / 2.97° after (radii +0.08, +0.23 px); 40 px 19.5° / 36.6° before
+    (radius −5.9 px), 1.25° / 2.99° after (−0.22 px)."""
+    folder = scene(tmp_path_factory, sphere_kind="chrome", sphere_reflections=True,
+                   drift_px=6.0, **cfg)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    assert len(res.spheres) == cfg["spheres"]
+    for s in res.spheres:
+        assert abs(s.radius_px - true_sphere(t, s.center_px)["radius_px"]) < 0.5
+    err = angle_deg(res.lights.directions,
+                    np.array([led["direction"] for led in t["lights"]["leds"]]))
+    print(f"drifting mirrors {cfg['sphere_diameter_px']} px: lights mean {err.mean():.3f}° "
+          f"max {err.max():.3f}°, radii "
+          f"{[round(s.radius_px - true_sphere(t, s.center_px)['radius_px'], 2) for s in res.spheres]}")
+    assert err.mean() <= mean_deg and err.max() <= max_deg
