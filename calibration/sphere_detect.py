@@ -23,6 +23,8 @@ from calibration.stack_stats import stack_median
 #: the link distances of a trail (fractions of the frame's larger side)
 _SPOTS_PER_FRAME = 16
 _LINK_FRACTIONS = (0.02, 0.05, 0.12)
+#: the largest highlight spot, as a fraction of the reduced frame's area
+SPOT_AREA_FRACTION = 0.002
 
 
 def highlight_spots(reduced: np.ndarray, med: np.ndarray, *, max_area: int) -> np.ndarray:
@@ -131,8 +133,8 @@ def beyond_mirrored_horizon(scan: StackScan, maps, trail: np.ndarray, centre, ra
     edge is masked out for that search (a circle slid along it on one side), out to 1.2×
     with an orthographic camera, where the rim is concentric with it, and to 1.05× under a
     pinhole camera, where off axis it is not (1.2× hid the rim of 65 px chrome spheres 35°
-    off axis: lights 1.3° -> 26°). ``maps`` and the circle
-    are in pixels of the reduced stack less ``origin`` (a crop's corner).
+    off axis: lights 1.3° -> 26°). ``maps`` and the circle are in pixels of the reduced
+    stack less ``origin`` (a crop's corner).
     """
     org = np.asarray(origin, np.float64)
     h, w = scan.reduced.shape[1:]
@@ -171,12 +173,13 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0, max_spheres:
                          for f in red])
         med_half = stack_median(half)
         med = cv2.resize(med_half, (w, h), interpolation=cv2.INTER_LINEAR)
-        spots = highlight_spots(half, med_half, max_area=max(9, int(0.0005 * h * w)))
+        spots = highlight_spots(half, med_half,
+                                max_area=max(9, int(SPOT_AREA_FRACTION / 4 * h * w)))
         spots[:, :2] = spots[:, :2] * 2.0 + 0.5
         del half
     else:
         med = stack_median(red)
-        spots = highlight_spots(red, med, max_area=max(9, int(0.002 * h * w)))
+        spots = highlight_spots(red, med, max_area=max(9, int(SPOT_AREA_FRACTION * h * w)))
     if len(spots) == 0:
         return []
     maps = edge_maps(mx, med)
