@@ -26,6 +26,13 @@ class Rejection:
     reason: str
 
 
+#: a light more than 5° below the horizon (unit z), and the fractions of a candidate's
+#: frames that make it a circle on the object (many) beside a sphere (none)
+_BELOW_Z = -np.sin(np.radians(5.0))
+_BELOW_MANY = 0.2
+_BELOW_NONE = 0.02
+
+
 def pairwise_median_angle_deg(directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Median angle between two candidates' directions over the frames both saw.
 
@@ -83,6 +90,17 @@ def vet_candidates(directions: np.ndarray, *, min_coverage: float = 0.5,
             keep[k] = False
             reasons[k] = (f"a highlight in only {valid[k]} of {n} frames (a sphere shows one "
                           f"in nearly every lit frame; best candidate {best})")
+    # a light below the base plane is no dome's: a candidate that puts many there, beside
+    # one that puts (almost) none, is a circle on the object (a 25 px ring in a relief put
+    # 46 % of its frames 5° or more below, lights 87° off)
+    below = np.array([float(np.mean(d[k, np.all(np.isfinite(d[k]), axis=1), 2] < _BELOW_Z))
+                      if valid[k] else 0.0 for k in range(s_count)])
+    if np.any(keep & (below <= _BELOW_NONE)):
+        for k in np.flatnonzero(keep & (below > _BELOW_MANY)):
+            keep[k] = False
+            reasons[k] = (f"its lights would lie below the base plane in {below[k]:.0%} of "
+                          f"its frames (another sphere's lie above it): a circle on the "
+                          f"object, not a sphere's rim")
     idx = np.flatnonzero(keep)
     if len(idx) >= 2:
         med, _cnt = pairwise_median_angle_deg(d[idx])
