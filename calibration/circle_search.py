@@ -80,20 +80,9 @@ def circle_scores(maps, centres: np.ndarray, radii: np.ndarray, n_ang: int = 72)
     return best
 
 
-def _smoothed(maps, sigma_px: float) -> list[tuple[np.ndarray, np.ndarray]]:
-    return [(cv2.GaussianBlur(gx, (0, 0), sigma_px), cv2.GaussianBlur(gy, (0, 0), sigma_px))
-            for gx, gy in maps]
-
-
 def search_circle(maps, c0: np.ndarray, extent: float, r_lo: float, r_hi: float,
                   shape: tuple[int, int]) -> tuple[np.ndarray, float, float]:
-    """Coarse-to-fine search of the circle with the strongest radial edge.
-
-    A coarse step's centres lie up to half a step off the rim's, where a sharp rim scores
-    little and a field of highlight spots still scores much: on each step coarser than
-    1 px the maps are smoothed by half the step, which widens a rim's response and
-    cancels the spots' (a 54 px chrome sphere's rim was missed 3 px off its centre for a
-    23 px circle through its spots)."""
+    """Coarse-to-fine search of the circle with the strongest radial edge."""
     half = 0.6 * extent + 2.0
     step = max(0.5, half / 4.0)
     rstep = max(0.5, r_lo / 20.0)
@@ -105,8 +94,7 @@ def search_circle(maps, c0: np.ndarray, extent: float, r_lo: float, r_hi: float,
         offs = np.arange(-half, half + 1e-9, step)
         cu, cv = np.meshgrid(centre[0] + offs, centre[1] + offs)
         cs = np.column_stack([cu.ravel(), cv.ravel()])
-        sc = circle_scores(_smoothed(maps, 0.5 * step) if step > 1.0 else maps, cs, radii,
-                           n_ang=48)
+        sc = circle_scores(maps, cs, radii, n_ang=48)
         ci, ri = np.unravel_index(np.argmax(sc), sc.shape)
         centre, r_best, score = cs[ci], float(radii[ri]), float(sc[ci, ri])
         half, step = 2 * step, step / 2.0
