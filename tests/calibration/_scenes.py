@@ -35,6 +35,16 @@ def angle_deg(a, b) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)))
 
 
+def true_directions(t: dict) -> np.ndarray:
+    """(N, 3) the truth's light directions, one per frame."""
+    return np.array([led["direction"] for led in t["lights"]["leds"]])
+
+
+def light_error_deg(res, t: dict) -> np.ndarray:
+    """(N,) angle between a calibration's fused light directions and the truth's."""
+    return angle_deg(res.lights.directions, true_directions(t))
+
+
 def true_sphere(t: dict, center_px) -> dict:
     return min(t["spheres"], key=lambda s: np.hypot(s["center_px"][0] - center_px[0],
                                                      s["center_px"][1] - center_px[1]))

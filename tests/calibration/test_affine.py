@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _scenes import angle_deg, scene, truth
+from _scenes import angle_deg, scene, true_directions, truth
 
 from calibration.affine import AffineDrift, affine_decision, fit_similarity, invert_affine
 from simulators.scene.camera_motion import registration_error_px
@@ -80,7 +80,7 @@ def test_a_rolled_camera_is_registered_by_similarities(tmp_path_factory):
     from calibration.entry import CalibrationOptions, calibrate
 
     folder, t, maps = _rolled(tmp_path_factory, 0.15, "rolled")
-    true = np.array([led["direction"] for led in t["lights"]["leds"]])
+    true = true_directions(t)
     res = calibrate(folder, CalibrationOptions())
     al = res.alignment
     assert al["applied"] and al["model"] == "affine", al["reason"]

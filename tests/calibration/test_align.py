@@ -243,7 +243,7 @@ def _drift_scenes(tmp_path_factory):
 def _entry(folder):
     """calibrate() with the true spheres given (sphere detection on a drifting stack is
     tested in test_spheres_scenes.py); returns the result, true drifts and lights."""
-    from _scenes import truth
+    from _scenes import true_directions, truth
 
     from calibration.entry import CalibrationOptions, calibrate
     from calibration.spheres import Sphere
@@ -253,7 +253,7 @@ def _entry(folder):
                   for k, s in enumerate(t["spheres"]))
     res = calibrate(folder, CalibrationOptions(spheres=given))
     true = np.asarray(t["drift_px"], np.float64).reshape(-1, 2)
-    lights = np.array([led["direction"] for led in t["lights"]["leds"]])
+    lights = true_directions(t)
     return res, true, lights
 
 

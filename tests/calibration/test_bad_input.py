@@ -8,7 +8,7 @@ import shutil
 import cv2
 import numpy as np
 import pytest
-from _scenes import scene
+from _scenes import scene, true_directions
 
 from rtiacq.cli import main
 
@@ -143,7 +143,7 @@ def test_dark_frame_is_left_out_and_subtracted(sim, tmp_path, capsys):
     step = next(s for s in doc["steps"] if s["name"] == "dark_frame")
     assert step["done"] and "linear" in step["reason"]
     t = json.loads((sim / "truth" / "truth.json").read_text())
-    true = np.array([led["direction"] for led in t["lights"]["leds"]])
+    true = true_directions(t)
     est = np.array([lt["direction"] for lt in doc["lights"]])
     err = np.degrees(np.arccos(np.clip((est * true).sum(1), -1, 1)))
     assert err.mean() <= 0.3

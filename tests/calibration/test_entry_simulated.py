@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _scenes import angle_deg, scene, true_sphere, truth
+from _scenes import angle_deg, scene, true_directions, true_sphere, truth
 
 from calibration.entry import CalibrationOptions, calibrate
 from rtiacq.core.lightfield import read_lightfield
@@ -23,7 +23,7 @@ def _check_directional(folder, tmp_path, *, mean_deg=0.3, max_deg=1.0):
         assert np.hypot(s.center_px[0] - ts["center_px"][0],
                         s.center_px[1] - ts["center_px"][1]) < 0.2
         assert abs(s.radius_px - ts["radius_px"]) < 0.2
-    true = np.array([led["direction"] for led in t["lights"]["leds"]])
+    true = true_directions(t)
     err = angle_deg(res.lights.directions, true)
     print(f"directional: mean {err.mean():.3f}°, max {err.max():.3f}° over {len(err)} lights")
     assert np.isfinite(err).all()
@@ -132,7 +132,7 @@ def test_manual_spheres_override(small_directional, tmp_path):
     assert [s.source for s in res.spheres] == ["file", "file"]
     assert any(st.name == "find_spheres" and not st.done and "given" in st.reason
                for st in res.steps)
-    true = np.array([led["direction"] for led in t["lights"]["leds"]])
+    true = true_directions(t)
     assert angle_deg(res.lights.directions, true).mean() <= 0.3
 
 

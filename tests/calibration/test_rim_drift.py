@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from _scenes import angle_deg, scene, truth
+from _scenes import light_error_deg, scene, truth
 
 from calibration.entry import CalibrationOptions, calibrate
 
@@ -23,8 +23,7 @@ def test_a_grazing_frame_the_refinement_cannot_trust_is_shifted_by_its_rims(
     used = -np.array(res.alignment["warps"])[:, :, 2]
     miss = np.hypot(*(used - np.array(t["drift_px"])).T)
     assert miss.max() <= 1.0, miss.max()
-    err = angle_deg(res.lights.directions,
-                    np.array([led["direction"] for led in t["lights"]["leds"]]))
+    err = light_error_deg(res, t)
     print(f"lights mean {err.mean():.2f}° max {err.max():.2f}°; drift applied max "
           f"{miss.max():.2f} px off")
     assert err.mean() <= 0.3 and err.max() <= 2.0
@@ -43,7 +42,6 @@ def test_frames_left_unshifted_on_a_metal_relief_are_shifted_by_their_rims(
     t = truth(folder)
     res = calibrate(folder / "frames", CalibrationOptions())
     assert "whose graph measurement was not used shifted as" in res.alignment["reason"]
-    err = angle_deg(res.lights.directions,
-                    np.array([led["direction"] for led in t["lights"]["leds"]]))
+    err = light_error_deg(res, t)
     print(f"lights mean {err.mean():.2f}° max {err.max():.2f}°")
     assert err.mean() <= 3.5 and err.max() <= 8.0

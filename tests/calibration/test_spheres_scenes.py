@@ -11,7 +11,7 @@ import json
 
 import numpy as np
 import pytest
-from _scenes import angle_deg, scene, true_sphere, truth
+from _scenes import angle_deg, light_error_deg, scene, true_sphere, truth
 
 from calibration.entry import CalibrationOptions, calibrate
 
@@ -217,8 +217,7 @@ def test_every_sphere_found_at_its_rim(tmp_path_factory, cfg, tol_px, mean_deg, 
         ts = true_sphere(t, s.center_px)
         assert np.hypot(*np.subtract(s.center_px, ts["center_px"])) < tol_px
         assert abs(s.radius_px - ts["radius_px"]) < tol_px
-    err = angle_deg(res.lights.directions,
-                    np.array([led["direction"] for led in t["lights"]["leds"]]))
+    err = light_error_deg(res, t)
     print(f"{cfg}: lights mean {err.mean():.2f}° max {err.max():.2f}°")
     assert err.mean() <= mean_deg and err.max() <= max_deg
 
@@ -236,8 +235,7 @@ def test_stationary_stack_refined_from_no_drift(tmp_path_factory):
     t = truth(folder)
     res = calibrate(folder / "frames", CalibrationOptions())
     assert not res.alignment["applied"], res.alignment["reason"]
-    err = angle_deg(res.lights.directions,
-                    np.array([led["direction"] for led in t["lights"]["leds"]]))
+    err = light_error_deg(res, t)
     print(f"stationary, graph misread: lights mean {err.mean():.3f}° max {err.max():.3f}°")
     assert err.mean() <= 0.15 and err.max() <= 0.4
 
@@ -256,8 +254,7 @@ def test_stationary_stack_of_mirrors_the_graph_misreads(tmp_path_factory):
     t = truth(folder)
     res = calibrate(folder / "frames", CalibrationOptions())
     assert not res.alignment["applied"], res.alignment["reason"]
-    err = angle_deg(res.lights.directions,
-                    np.array([led["direction"] for led in t["lights"]["leds"]]))
+    err = light_error_deg(res, t)
     print(f"stationary, graph misled: lights mean {err.mean():.3f}° max {err.max():.3f}°")
     assert err.mean() <= 0.3 and err.max() <= 0.75
 
@@ -280,8 +277,7 @@ def test_small_spheres_on_a_still_stack_are_read_clear_of_their_contact_shadow(
         dr = s.radius_px - true_sphere(t, s.center_px)["radius_px"]
         print(f"still stack, 40 px: radius {dr:+.3f} px")
         assert abs(dr) <= 0.1
-    err = angle_deg(res.lights.directions,
-                    np.array([led["direction"] for led in t["lights"]["leds"]]))
+    err = light_error_deg(res, t)
     print(f"still stack, 40 px: lights mean {err.mean():.3f}° max {err.max():.3f}°")
     assert err.mean() <= 0.3 and err.max() <= 0.75
 
@@ -313,8 +309,7 @@ def test_mirrors_on_a_drifting_stack_found_at_their_rims(tmp_path_factory, cfg, 
     assert len(res.spheres) == cfg["spheres"]
     for s in res.spheres:
         assert abs(s.radius_px - true_sphere(t, s.center_px)["radius_px"]) < 0.5
-    err = angle_deg(res.lights.directions,
-                    np.array([led["direction"] for led in t["lights"]["leds"]]))
+    err = light_error_deg(res, t)
     print(f"drifting mirrors {cfg['sphere_diameter_px']} px: lights mean {err.mean():.3f}° "
           f"max {err.max():.3f}°, radii "
           f"{[round(s.radius_px - true_sphere(t, s.center_px)['radius_px'], 2) for s in res.spheres]}")
