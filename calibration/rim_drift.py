@@ -15,10 +15,6 @@ from calibration.spheres import Sphere, crop_box
 from calibration.stack_stats import stack_median
 
 _TRUSTED_DRIFT_PX = 3.0  # shifts above this are used without the rim check
-#: a rim read in one frame whose edges scatter more than this about the outline (px RMS)
-#: does not say where its sphere sits: chrome spheres mirroring a lit plane scatter
-#: 0.41-0.61 px and read 1-1.9 px off, where a black sphere's rim scatters 0.1-0.3 px
-_RIM_RMS_PX = 0.35
 
 
 def _grad(a: np.ndarray) -> np.ndarray:
@@ -78,8 +74,7 @@ def _rim_shift(scan: StackScan, sphere: Sphere, frame: int, start_px: np.ndarray
     side against the sphere's shadow), then the centre's offset by least squares with 1 px
     outliers dropped. ``outline_px``: the rim's distance from the circle's centre at even
     angles (a pinhole camera's cone, :func:`calibration.silhouette.cone_outline_px`; one
-    ray each), else the circle's radius on 180 rays. None when too few edges remain, or
-    when those left scatter more than :data:`_RIM_RMS_PX` about the outline."""
+    ray each), else the circle's radius on 180 rays. None when too few edges remain."""
     from calibration.circle import outline_at, radial_edge_points
 
     box = crop_box(sphere.center_px, sphere.radius_px, scan.size_px, margin=1.3)
@@ -99,11 +94,8 @@ def _rim_shift(scan: StackScan, sphere: Sphere, frame: int, start_px: np.ndarray
         resid = np.sum(d * u, axis=1) - expected
         step = np.linalg.lstsq(u, resid, rcond=None)[0]
         delta += step
-        left = resid - u @ step
-        ok = np.abs(left) <= 1.0
+        ok = np.abs(resid - u @ step) <= 1.0
         pts, expected = pts[ok], expected[ok]
-    if np.sqrt(np.mean(left[ok] ** 2)) > _RIM_RMS_PX:
-        return None
     return start_px + delta
 
 
