@@ -80,11 +80,18 @@ def circle_scores(maps, centres: np.ndarray, radii: np.ndarray, n_ang: int = 72)
     return best
 
 
+_MAX_SAMPLES_ROWS = 30000
+
+
 def search_circle(maps, c0: np.ndarray, extent: float, r_lo: float, r_hi: float,
-                  shape: tuple[int, int]) -> tuple[np.ndarray, float, float]:
-    """Coarse-to-fine search of the circle with the strongest radial edge."""
+                  shape: tuple[int, int], *, max_step_px: float | None = None
+                  ) -> tuple[np.ndarray, float, float]:
+    """Coarse-to-fine search of the circle with the strongest radial edge, over centres
+    within about ``extent`` of ``c0`` (first in steps of a quarter of that, at most
+    ``max_step_px``) and radii ``r_lo``..``r_hi``."""
     half = 0.6 * extent + 2.0
-    step = max(0.5, half / 4.0)
+    step = max(0.5, half / 4.0) if max_step_px is None else min(max(0.5, half / 4.0),
+                                                                 max_step_px)
     rstep = max(0.5, r_lo / 20.0)
     centre = c0.astype(np.float64)
     radii = np.arange(r_lo, r_hi + rstep, rstep)
@@ -94,7 +101,9 @@ def search_circle(maps, c0: np.ndarray, extent: float, r_lo: float, r_hi: float,
         offs = np.arange(-half, half + 1e-9, step)
         cu, cv = np.meshgrid(centre[0] + offs, centre[1] + offs)
         cs = np.column_stack([cu.ravel(), cv.ravel()])
-        sc = circle_scores(maps, cs, radii, n_ang=48)
+        per = max(1, _MAX_SAMPLES_ROWS // len(radii))  # remap's rows stay under 2^15
+        sc = np.concatenate([circle_scores(maps, cs[k:k + per], radii, n_ang=48)
+                             for k in range(0, len(cs), per)])
         ci, ri = np.unravel_index(np.argmax(sc), sc.shape)
         centre, r_best, score = cs[ci], float(radii[ri]), float(sc[ci, ri])
         half, step = 2 * step, step / 2.0

@@ -111,6 +111,9 @@ def _highlight_compactness(red: np.ndarray, med: np.ndarray, centre, radius: flo
     return float(np.median(counts)) if counts else 99.0
 
 
+#: the coarse search's largest centre step (px) when a trail is searched again
+_FINE_STEP_PX = 1.5
+
 #: how far out the mirrored horizon's edge is masked when the rim is searched outside it
 #: (fraction of its radius; :func:`beyond_mirrored_horizon`)
 _MASK_ORTHOGRAPHIC = 1.2
@@ -202,12 +205,20 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0, max_spheres:
         r_hi = min(max(extent / 0.3, 1.5 * r_lo), 0.3 * min(h, w))
         if r_hi <= r_lo:
             continue
-        centre, radius, score = search_circle(maps, c0, extent, r_lo, r_hi, (h, w))
-        centre, radius, score = beyond_mirrored_horizon(scan, maps, sel, centre, radius,
-                                                        score, f_px)
-        inside = np.hypot(*(pts - centre).T) <= 1.02 * radius
-        frames_inside = len(np.unique(sel[inside, 2]))
-        if frames_inside < max(min_frames, 0.6 * len(frames)):
+        need = max(min_frames, 0.6 * len(frames))
+        for max_step in (None, _FINE_STEP_PX):
+            # a circle that leaves the trail outside it missed the rim: the coarse steps'
+            # centres may fall a few px off a sharp rim, where a circle through the
+            # highlight spots outscores it; searched again in finer steps
+            centre, radius, score = search_circle(maps, c0, extent, r_lo, r_hi, (h, w),
+                                                  max_step_px=max_step)
+            centre, radius, score = beyond_mirrored_horizon(scan, maps, sel, centre, radius,
+                                                            score, f_px)
+            inside = np.hypot(*(pts - centre).T) <= 1.02 * radius
+            frames_inside = len(np.unique(sel[inside, 2]))
+            if frames_inside >= need:
+                break
+        if frames_inside < need:
             continue
         # a mirror sphere shows one compact highlight per frame; a glossy object (a coin)
         # shows many glints at once

@@ -314,3 +314,22 @@ def test_mirrors_on_a_drifting_stack_found_at_their_rims(tmp_path_factory, cfg, 
           f"max {err.max():.3f}°, radii "
           f"{[round(s.radius_px - true_sphere(t, s.center_px)['radius_px'], 2) for s in res.spheres]}")
     assert err.mean() <= mean_deg and err.max() <= max_deg
+
+
+def test_a_sharp_rim_the_coarse_search_steps_past_is_found(tmp_path_factory):
+    """One 100 px chrome sphere, 50 mm lens: the coarse search's 6.4 px centre steps fell
+    3 px off its sharp rim, a 21 px circle through its highlight spots won and left the
+    trail outside it, and the one candidate kept was a 25 px ring in the relief (lights
+    87° off). Such a trail is now searched again in steps of at most 1.5 px. Measured:
+    lights 0.065° / 0.151° mean / max."""
+    folder = scene(tmp_path_factory, size_px=(512, 512), spheres=1, sphere_diameter_px=100,
+                   sphere_kind="chrome", material="multi", focal_mm=50.0, lights="49",
+                   seed=725)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    assert len(res.spheres) == 1
+    s = res.spheres[0]
+    assert np.hypot(*np.subtract(s.center_px, t["spheres"][0]["center_px"])) < 3.0
+    err = light_error_deg(res, t)
+    print(f"sharp rim, coarse steps: lights mean {err.mean():.3f}° max {err.max():.3f}°")
+    assert err.mean() <= 0.2 and err.max() <= 0.5
