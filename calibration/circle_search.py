@@ -90,8 +90,9 @@ def search_circle(maps, c0: np.ndarray, extent: float, r_lo: float, r_hi: float,
     within about ``extent`` of ``c0`` (first in steps of a quarter of that, at most
     ``max_step_px``) and radii ``r_lo``..``r_hi``."""
     half = 0.6 * extent + 2.0
-    step = max(0.5, half / 4.0) if max_step_px is None else min(max(0.5, half / 4.0),
-                                                                 max_step_px)
+    step = max(0.5, half / 4.0)
+    if max_step_px is not None:
+        step = min(step, max_step_px)
     rstep = max(0.5, r_lo / 20.0)
     centre = c0.astype(np.float64)
     radii = np.arange(r_lo, r_hi + rstep, rstep)

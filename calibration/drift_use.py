@@ -8,9 +8,9 @@ calibrated lights, the entry point calls :func:`refine_with_lights` whenever the
 read more than the dead band: every frame is matched to its leave-one-out Lambertian
 prediction under those lights (``calibration._drift_model``) in a working square that
 avoids the spheres (what remains of them is masked out), after re-seeding far-off frames
-by matching the prediction over the whole margin; :func:`decide_refined` then applies the dead band on the refined drifts of
-the frames that match their prediction (NCC ≥ 0.95), or leaves the rims' decision when the
-model does not describe the scene. Measured on 384 px simulated scenes (49 lights, JPEG;
+by matching the prediction over the whole margin; :func:`decide_refined` then applies the
+dead band on the refined drifts of the frames that match their prediction (NCC ≥ 0.95),
+or leaves the rims' decision when the model does not describe the scene. Measured on 384 px simulated scenes (49 lights, JPEG;
 tests/calibration/test_align.py): 20 px drifts → error max 0.027 px, mean 0.010 px (stone);
 drifts up to 0.8 px → registered, error max 0.046 px; stationary → largest 0.024 px (stone),
 0.12 px (multi-material), not registered.

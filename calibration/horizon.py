@@ -22,6 +22,18 @@ _HORIZON_FRAMES = 0.15
 _HORIZON_NONE = 0.02
 
 
+def spots_inside(trail: np.ndarray, centre, radius: float) -> np.ndarray:
+    """(K,) bool: which of the trail's spots (u, v, frame) lie on the circle's disc (2 %
+    slack for the rim's blur)."""
+    return np.hypot(*(trail[:, :2] - centre).T) <= 1.02 * radius
+
+
+def below_horizon(directions: np.ndarray) -> np.ndarray:
+    """(...,) bool: unit light directions more than :data:`_BELOW_HORIZON_DEG` below the
+    horizon, where no dome's light can be."""
+    return np.asarray(directions)[..., 2] < -np.sin(np.radians(_BELOW_HORIZON_DEG))
+
+
 def horizon_fractions(scan: StackScan, trail: np.ndarray, centre, radius: float,
                       f_px: float | None) -> tuple[float, float]:
     """If the circle (reduced pixels) were the sphere's rim: the fraction of the trail's
@@ -30,7 +42,7 @@ def horizon_fractions(scan: StackScan, trail: np.ndarray, centre, radius: float,
     ``f_px``), and the fraction of all its frames whose spots all lie outside it.
     ``trail``: (K, 3) spots (u, v, frame)."""
     pts, frames = trail[:, :2], trail[:, 2]
-    inside = np.hypot(*(pts - centre).T) <= 1.02 * radius
+    inside = spots_inside(trail, centre, radius)
     every = np.unique(frames)
     outside = len(np.setdiff1d(every, frames[inside])) / len(every)
     if not inside.any():
@@ -42,7 +54,7 @@ def horizon_fractions(scan: StackScan, trail: np.ndarray, centre, radius: float,
     else:
         dirs = directions_perspective(c_full, r_full, hl, size_px=scan.size_px, f_px=f_px)
     fr = frames[inside]
-    above = dirs[:, 2] >= -np.sin(np.radians(_BELOW_HORIZON_DEG))
+    above = ~below_horizon(dirs)
     seen = np.unique(fr)
     return len(np.setdiff1d(seen, fr[above])) / len(seen), outside
 

@@ -14,7 +14,12 @@ import cv2
 import numpy as np
 
 from calibration.circle_search import edge_maps, search_circle, without_disc
-from calibration.horizon import clears_horizon, horizon_fractions, is_mirrored_horizon
+from calibration.horizon import (
+    clears_horizon,
+    horizon_fractions,
+    is_mirrored_horizon,
+    spots_inside,
+)
 from calibration.scan import StackScan
 from calibration.stack_stats import stack_median
 
@@ -24,7 +29,13 @@ from calibration.stack_stats import stack_median
 _SPOTS_PER_FRAME = 16
 _LINK_FRACTIONS = (0.02, 0.05, 0.12)
 #: the largest highlight spot, as a fraction of the reduced frame's area
-SPOT_AREA_FRACTION = 0.002
+_SPOT_AREA_FRACTION = 0.002
+
+
+def spot_max_area(h: int, w: int, *, half: bool = False) -> int:
+    """The largest highlight spot (px) in a reduced frame of h × w, counted at that
+    resolution or (``half``) at half of it."""
+    return max(9, int((_SPOT_AREA_FRACTION / 4 if half else _SPOT_AREA_FRACTION) * h * w))
 
 
 def highlight_spots(reduced: np.ndarray, med: np.ndarray, *, max_area: int) -> np.ndarray:
@@ -176,13 +187,12 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0, max_spheres:
                          for f in red])
         med_half = stack_median(half)
         med = cv2.resize(med_half, (w, h), interpolation=cv2.INTER_LINEAR)
-        spots = highlight_spots(half, med_half,
-                                max_area=max(9, int(SPOT_AREA_FRACTION / 4 * h * w)))
+        spots = highlight_spots(half, med_half, max_area=spot_max_area(h, w, half=True))
         spots[:, :2] = spots[:, :2] * 2.0 + 0.5
         del half
     else:
         med = stack_median(red)
-        spots = highlight_spots(red, med, max_area=max(9, int(SPOT_AREA_FRACTION * h * w)))
+        spots = highlight_spots(red, med, max_area=spot_max_area(h, w))
     if len(spots) == 0:
         return []
     maps = edge_maps(mx, med)
@@ -214,8 +224,7 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0, max_spheres:
                                                   max_step_px=max_step)
             centre, radius, score = beyond_mirrored_horizon(scan, maps, sel, centre, radius,
                                                             score, f_px)
-            inside = np.hypot(*(pts - centre).T) <= 1.02 * radius
-            frames_inside = len(np.unique(sel[inside, 2]))
+            frames_inside = len(np.unique(sel[spots_inside(sel, centre, radius), 2]))
             if frames_inside >= need:
                 break
         if frames_inside < need:

@@ -20,10 +20,10 @@ from calibration.circle_search import edge_maps, search_circle
 from calibration.rim_profile import fresnel_rim
 from calibration.scan import RegisteredScan, StackScan, registered_view
 from calibration.sphere_detect import (
-    SPOT_AREA_FRACTION,
     beyond_mirrored_horizon,
     detect_spheres,
     highlight_spots,
+    spot_max_area,
 )
 from calibration.stack_stats import stack_median, stack_quantile
 
@@ -222,7 +222,7 @@ def _search_registered(scan: StackScan, shifts_px: np.ndarray, old: Sphere,
     start = c - (u0, v0)
     centre, radius, score = search_circle(maps, start, 0.3 * r + 0.5 * drift,
                                           max(0.75 * r, 3.0), r_hi, crop.shape[1:])
-    spots = highlight_spots(crop, med, max_area=max(9, int(SPOT_AREA_FRACTION * h * w)))
+    spots = highlight_spots(crop, med, max_area=spot_max_area(h, w))
     trail = spots[np.hypot(*(spots[:, :2] - start).T) <= r_hi]
     trail[:, :2] += (u0, v0)
     if len(trail):

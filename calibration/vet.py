@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from calibration.horizon import below_horizon
 from calibration.spheres import renumber
 from rtiacq.core.geometry import angle_between_deg
 
@@ -26,9 +27,9 @@ class Rejection:
     reason: str
 
 
-#: a light more than 5° below the horizon (unit z), and the fractions of a candidate's
-#: frames that make it a circle on the object (many) beside a sphere (none)
-_BELOW_Z = -np.sin(np.radians(5.0))
+#: the fractions of a candidate's frames with a light below the horizon
+#: (:func:`calibration.horizon.below_horizon`) that make it a circle on the object (many)
+#: beside a sphere (none)
 _BELOW_MANY = 0.2
 _BELOW_NONE = 0.02
 
@@ -93,7 +94,7 @@ def vet_candidates(directions: np.ndarray, *, min_coverage: float = 0.5,
     # a light below the base plane is no dome's: a candidate that puts many there, beside
     # one that puts (almost) none, is a circle on the object (a 25 px ring in a relief put
     # 46 % of its frames 5° or more below, lights 87° off)
-    below = np.array([float(np.mean(d[k, np.all(np.isfinite(d[k]), axis=1), 2] < _BELOW_Z))
+    below = np.array([float(np.mean(below_horizon(d[k, np.all(np.isfinite(d[k]), axis=1)])))
                       if valid[k] else 0.0 for k in range(s_count)])
     if np.any(keep & (below <= _BELOW_NONE)):
         for k in np.flatnonzero(keep & (below > _BELOW_MANY)):

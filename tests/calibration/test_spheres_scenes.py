@@ -246,8 +246,8 @@ def test_stationary_stack_of_mirrors_the_graph_misreads(tmp_path_factory):
     spheres mirror changes with every light, and the graph reads 2-35 px drifts (37 frames
     inconsistent). Started from those readings the refinement under the lights matched no
     frame (median 0.00) and the rims then shifted five frames by 1-2 px; it is now started
-    again from the readings the checks kept, and from no drift, and holds. Measured: lights 0.52° / 4.40°
-    mean / max before, 0.21° / 0.34° after, no registration."""
+    again from the readings the checks kept, and from no drift, and holds. Measured:
+    lights 0.52° / 4.40° mean / max before, 0.21° / 0.34° after, no registration."""
     folder = scene(tmp_path_factory, size_px=(512, 512), lights="49", spheres=4,
                    sphere_diameter_px=128, sphere_kind="chrome", sphere_reflections=True,
                    seed=4)
@@ -307,12 +307,11 @@ def test_mirrors_on_a_drifting_stack_found_at_their_rims(tmp_path_factory, cfg, 
     t = truth(folder)
     res = calibrate(folder / "frames", CalibrationOptions())
     assert len(res.spheres) == cfg["spheres"]
-    for s in res.spheres:
-        assert abs(s.radius_px - true_sphere(t, s.center_px)["radius_px"]) < 0.5
+    dr = [s.radius_px - true_sphere(t, s.center_px)["radius_px"] for s in res.spheres]
     err = light_error_deg(res, t)
     print(f"drifting mirrors {cfg['sphere_diameter_px']} px: lights mean {err.mean():.3f}° "
-          f"max {err.max():.3f}°, radii "
-          f"{[round(s.radius_px - true_sphere(t, s.center_px)['radius_px'], 2) for s in res.spheres]}")
+          f"max {err.max():.3f}°, radii {np.round(dr, 2).tolist()}")
+    assert all(abs(d) < 0.5 for d in dr)
     assert err.mean() <= mean_deg and err.max() <= max_deg
 
 
