@@ -20,6 +20,7 @@ STAGES = {
     "devices": "devices",
     "align": "align",
     "registration": "registration",
+    "stress": "stress",
 }
 
 
