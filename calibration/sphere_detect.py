@@ -21,13 +21,20 @@ from calibration.horizon import (
     spots_inside,
 )
 from calibration.scan import StackScan
+from calibration.spot_trails import linked_trails, lone_spot_trails
 from calibration.stack_stats import stack_median
 
-#: spots kept per frame (the largest; more let a textured background's specks spread the
-#: marble's trail, fewer let a metal relief's glints crowd out a sphere's highlight), and
-#: the link distances of a trail (fractions of the frame's larger side)
+#: spots kept per frame for linked trails (the largest; more let a textured background's
+#: specks spread the marble's trail, fewer let a metal relief's glints crowd out a sphere's
+#: highlight)
 _SPOTS_PER_FRAME = 16
-_LINK_FRACTIONS = (0.02, 0.05, 0.12)
+#: above this median count of spots a frame, trails of lone spots are sought too
+#: (:func:`calibration.spot_trails.lone_spot_trails`): the coin and the marble show 11–12
+_CLUTTER_SPOTS = 2 * _SPOTS_PER_FRAME
+#: the rim score (:func:`calibration.circle_search.circle_scores`, about 1 for a sphere's
+#: whole rim) a circle around a trail of lone spots needs: a glinting relief has patches
+#: that glint once a frame like a sphere, ringed by weak edges (0.3–0.4)
+_LONE_MIN_SCORE = 0.6
 #: the largest highlight spot, as a fraction of the reduced frame's area
 _SPOT_AREA_FRACTION = 0.002
 
@@ -38,10 +45,10 @@ def spot_max_area(h: int, w: int, *, half: bool = False) -> int:
     return max(9, int((_SPOT_AREA_FRACTION / 4 if half else _SPOT_AREA_FRACTION) * h * w))
 
 
-def highlight_spots(reduced: np.ndarray, med: np.ndarray, *, max_area: int) -> np.ndarray:
-    """(K, 3) centroids (u, v, frame) of each frame's specular spots (pixels far brighter
-    than their median ``med`` over the stack, in blobs of at most ``max_area`` px), in the
-    stack's pixels."""
+def highlight_blobs(reduced: np.ndarray, med: np.ndarray, *, max_area: int) -> np.ndarray:
+    """(K, 4) centroid and area (u, v, frame, area_px) of each frame's specular spots:
+    pixels far brighter than their median ``med`` over the stack, in blobs of at most
+    ``max_area`` px, in the stack's pixels; frame by frame, the largest first."""
     eps = 0.02 * max(float(np.percentile(reduced.max(axis=0), 99.5)), 1e-4)
     out = []
     for i in range(reduced.shape[0]):
@@ -52,15 +59,31 @@ def highlight_spots(reduced: np.ndarray, med: np.ndarray, *, max_area: int) -> n
             continue
         mask = ((d > 0.4 * top) & (y > 10.0 * med + eps)).astype(np.uint8)
         n, _lab, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        if n <= 1:
-            continue
-        # the largest spots small enough to be a highlight: a glossy relief's glints must
-        # not crowd the spheres' highlights out (and areas above max_area are not spots)
         areas = stats[1:, cv2.CC_STAT_AREA]
         small = np.flatnonzero(areas <= max_area)
-        for k in small[np.argsort(-areas[small])][:_SPOTS_PER_FRAME]:
-            out.append((cents[k + 1][0], cents[k + 1][1], i))
-    return np.asarray(out, dtype=np.float64).reshape(-1, 3)
+        out.extend((cents[k + 1][0], cents[k + 1][1], i, areas[k])
+                   for k in small[np.argsort(-areas[small])])
+    return np.asarray(out, dtype=np.float64).reshape(-1, 4)
+
+
+def largest_spots(blobs: np.ndarray) -> np.ndarray:
+    """(K, 3) u, v, frame of each frame's largest blobs (at most 16), from
+    :func:`highlight_blobs` (frame by frame, largest first): a glossy relief's small glints
+    must not crowd the spheres' highlights out."""
+    first = np.searchsorted(blobs[:, 2], blobs[:, 2], side="left")
+    return blobs[np.arange(len(blobs)) - first < _SPOTS_PER_FRAME, :3]
+
+
+def highlight_spots(reduced: np.ndarray, med: np.ndarray, *, max_area: int) -> np.ndarray:
+    """(K, 3) centroids (u, v, frame) of each frame's largest specular spots
+    (:func:`highlight_blobs`, :func:`largest_spots`)."""
+    return largest_spots(highlight_blobs(reduced, med, max_area=max_area))
+
+
+def cluttered(blobs: np.ndarray, n_frames: int) -> bool:
+    """Whether most frames show so many glints that linked trails join the whole frame."""
+    counts = np.bincount(blobs[:, 2].astype(np.int64), minlength=n_frames)
+    return float(np.median(counts)) > _CLUTTER_SPOTS
 
 
 def _weighted_quantile(x: np.ndarray, weight: np.ndarray, q: float) -> float:
@@ -68,37 +91,6 @@ def _weighted_quantile(x: np.ndarray, weight: np.ndarray, q: float) -> float:
     order = np.argsort(x)
     cum = np.cumsum(weight[order])
     return float(x[order][np.searchsorted(cum, q * cum[-1])])
-
-
-def _trails(spots: np.ndarray, shape: tuple[int, int]) -> list[np.ndarray]:
-    """Groups of spots that may be one sphere's highlight trail, linked at several distances.
-
-    Few lights on a large sphere leave highlights far apart, so a trail linked at 2 % of
-    the frame breaks up; linked at 5 % and 12 % it holds together (and may take in a
-    neighbour's glints: the circle search and the checks after it sort that out). Spots
-    up to twice the link distance + 2 px apart are linked (as the pixel discs of that
-    radius that an 8-connected dilation joins).
-    """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
-    tree = cKDTree(spots[:, :2])
-    groups: list[np.ndarray] = []
-    seen: set[bytes] = set()
-    for frac in _LINK_FRACTIONS:
-        link = max(3, int(round(frac * max(shape))))
-        pairs = tree.query_pairs(2.0 * link + 2.0, output_type="ndarray")
-        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
-                           shape=(len(spots),) * 2)
-        ncl, labels = connected_components(graph, directed=False)
-        for k in range(ncl):
-            member = labels == k
-            key = np.packbits(member).tobytes()
-            if key not in seen:  # the same group at a longer link: searched once
-                seen.add(key)
-                groups.append(spots[member])
-    return groups
 
 
 def _highlight_compactness(red: np.ndarray, med: np.ndarray, centre, radius: float) -> float:
@@ -187,18 +179,24 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0, max_spheres:
                          for f in red])
         med_half = stack_median(half)
         med = cv2.resize(med_half, (w, h), interpolation=cv2.INTER_LINEAR)
-        spots = highlight_spots(half, med_half, max_area=spot_max_area(h, w, half=True))
-        spots[:, :2] = spots[:, :2] * 2.0 + 0.5
+        blobs = highlight_blobs(half, med_half, max_area=spot_max_area(h, w, half=True))
+        blobs[:, :2] = blobs[:, :2] * 2.0 + 0.5
         del half
     else:
         med = stack_median(red)
-        spots = highlight_spots(red, med, max_area=spot_max_area(h, w))
+        blobs = highlight_blobs(red, med, max_area=spot_max_area(h, w))
+    spots = largest_spots(blobs)
     if len(spots) == 0:
         return []
     maps = edge_maps(mx, med)
     found = []
     min_frames = max(4, int(np.ceil(0.25 * n)))
-    for sel in _trails(spots, (h, w)):
+    trails = [(t, 0.0) for t in linked_trails(spots, (h, w))]
+    if cluttered(blobs, n):
+        trails += [(t, _LONE_MIN_SCORE) for t in lone_spot_trails(
+            blobs[:, :3], (h, w), n, min_radius_px=max(0.5 * min_radius_px / s, 2.0),
+            max_radius_px=0.2 * min(h, w), min_frames=max(min_frames, int(np.ceil(0.75 * n))))]
+    for sel, min_score in trails:
         frames, inverse, count = np.unique(sel[:, 2], return_inverse=True,
                                            return_counts=True)
         if len(frames) < min_frames or len(sel) > 8 * len(frames):
@@ -227,7 +225,7 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0, max_spheres:
             frames_inside = len(np.unique(sel[spots_inside(sel, centre, radius), 2]))
             if frames_inside >= need:
                 break
-        if frames_inside < need:
+        if frames_inside < need or score < min_score:
             continue
         # a mirror sphere shows one compact highlight per frame; a glossy object (a coin)
         # shows many glints at once
