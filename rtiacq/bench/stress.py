@@ -7,9 +7,10 @@ diameter and kind (black or chrome), base material, directional or near lights, 
 orthographic or a pinhole camera (35–105 mm), spheres that mirror the lit plane, vignetting,
 LED spread and ambient light. It is rendered by the simulator and calibrated with default
 options, as a user who gives nothing would. Reported per scene: the spheres found against
-the true ones, the light error of every found sphere against the direction that sphere
-truly sees (lights at ≥ 10° elevation), the fused lights' error for directional scenes, the
-model chosen (counted where two or more spheres were found) and the calibration time as a ratio to the render time of the same scene.
+the true ones (with the largest centre and radius errors), the light error of every found
+sphere against the direction that sphere truly sees (lights at ≥ 10° elevation), the fused
+lights' error for directional scenes, the model chosen (counted where two or more spheres
+were found) and the calibration time as a ratio to the render time of the same scene.
 
 With ``--keep DIR`` the scenes stay in ``DIR/<seed>_<k>`` and a later run with the same
 seed calibrates them again without rendering (the way to compare two versions of the code).
@@ -81,12 +82,14 @@ def score(res, truth: dict) -> dict:
     """Errors of one calibration against its scene's truth (see the module docstring)."""
     true_dirs = np.array([led["direction"] for led in truth["lights"]["leds"]])
     scored = np.degrees(np.arcsin(np.clip(true_dirs[:, 2], -1, 1))) >= MIN_ELEVATION_DEG
-    found, errs, missing = 0, [], 0
+    found, errs, missing, centre_px, radius_px = 0, [], 0, [0.0], [0.0]
     for k, sph in enumerate(res.spheres):
         ts = min(truth["spheres"], key=lambda t: math.dist(t["center_px"], sph.center_px))
         if math.dist(ts["center_px"], sph.center_px) > 0.5 * ts["radius_px"]:
             continue
         found += 1
+        centre_px.append(math.dist(ts["center_px"], sph.center_px))
+        radius_px.append(sph.radius_px - ts["radius_px"])
         e = _angle_deg(res.sphere_directions[k], np.array(ts["directions"]))[scored]
         missing += int(np.sum(~np.isfinite(e)))
         errs.append(e[np.isfinite(e)])
@@ -97,6 +100,8 @@ def score(res, truth: dict) -> dict:
            "mean_deg": float(e.mean()) if e.size else math.nan,
            "max_deg": float(e.max()) if e.size else math.nan,
            "fused_mean_deg": math.nan, "fused_max_deg": math.nan,
+           "centre_err_px": round(max(centre_px), 3),
+           "radius_err_px": round(max(radius_px, key=abs), 3),
            "model": res.model.chosen,
            "true_model": "directional" if truth["lights"]["kind"] == "directional" else "near"}
     if row["true_model"] == "directional":

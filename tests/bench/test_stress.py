@@ -42,13 +42,15 @@ def test_score_measures_a_known_error():
     off = _rotated(d, 2.0)
     off[:5] = _rotated(d[:5], 20.0)
     res = SimpleNamespace(
-        spheres=[SimpleNamespace(center_px=(101.0, 99.0))],
+        spheres=[SimpleNamespace(center_px=(101.0, 99.0), radius_px=40.25)],
         sphere_directions=off[None], lights=SimpleNamespace(directions=off),
         model=SimpleNamespace(chosen="directional"))
     row = score(res, truth)
     elev = np.degrees(np.arcsin(d[:, 2]))
     assert (elev < 10).sum() == 5
     assert row["spheres"] == "1/2" and not row["all_found"]
+    assert row["centre_err_px"] == pytest.approx(np.sqrt(2), abs=1e-3)
+    assert row["radius_err_px"] == pytest.approx(0.25)
     assert row["mean_deg"] == pytest.approx(2.0, abs=1e-6)
     assert row["fused_max_deg"] == pytest.approx(2.0, abs=1e-6)
     s = summary([row, {**row, "spheres": "2/2", "all_found": True, "mean_deg": 0.3,
