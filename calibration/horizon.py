@@ -70,3 +70,42 @@ def clears_horizon(below: float) -> bool:
     """From a circle's fraction of frames below the horizon (:func:`horizon_fractions`):
     it puts (almost) no light there."""
     return below <= _HORIZON_NONE
+
+
+def rim_of_horizon(scan: StackScan, centre, radius: float, f_px: float,
+                   *, iterations: int = 4) -> tuple[np.ndarray, float]:
+    """The rim (centre, radius; reduced pixels) of the sphere whose mirrored horizon is the
+    circle ``centre``, ``radius``, under a pinhole camera of ``f_px``.
+
+    Off the optical axis the horizon is neither concentric with the rim nor at r/√2: it
+    moves toward the frame's edge. The rim is found by fixed-point steps: the horizon that
+    a trial rim would show (where the mirrored direction of :func:`directions_perspective`
+    turns horizontal, along 48 rays) is compared with the one seen, and the rim scaled and
+    moved by the difference. The radius is that model's: the rim's semi-axis across the
+    radial direction (off axis the rim is longer radially). Against a traced sphere it is
+    exact on the axis and 2.8 % large 33° off it; it starts the rim's own fit.
+    """
+    from calibration.circle import fit_circle_kasa
+
+    s = float(scan.scale)
+    seen_c, seen_r = scan.to_full(centre), float(radius) * s
+    c, r = seen_c.copy(), seen_r * np.sqrt(2.0)
+    phi = np.linspace(0.0, 2.0 * np.pi, 48, endpoint=False)
+    ray = np.column_stack([np.cos(phi), np.sin(phi)])
+    t = np.linspace(0.2, 0.995, 160)
+    for _ in range(iterations):
+        pts = c + r * t[:, None, None] * ray[None]  # (T, Φ, 2)
+        z = directions_perspective(c, r, pts.reshape(-1, 2), size_px=scan.size_px,
+                                   f_px=f_px)[:, 2].reshape(len(t), len(phi))
+        # the first sample out from the centre where the mirrored light turns downward
+        k = np.argmax(z < 0.0, axis=0)
+        ok = (k > 0) & (z[k, np.arange(len(phi))] < 0.0)
+        if ok.sum() < 8:
+            break
+        k, cols = k[ok], np.flatnonzero(ok)
+        z0, z1 = z[k - 1, cols], z[k, cols]
+        tt = t[k - 1] + (t[k] - t[k - 1]) * z0 / (z0 - z1)
+        hu, hv, hr = fit_circle_kasa(c + r * tt[:, None] * ray[cols])
+        c = c + (seen_c - np.array([hu, hv]))
+        r = r * seen_r / hr
+    return (c - scan.offset_px) / s, r / s

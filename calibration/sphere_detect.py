@@ -13,11 +13,12 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from calibration.circle_search import edge_maps, search_circle, without_disc
+from calibration.circle_search import circle_scores, edge_maps, search_circle, without_disc
 from calibration.horizon import (
     clears_horizon,
     horizon_fractions,
     is_mirrored_horizon,
+    rim_of_horizon,
     spots_inside,
 )
 from calibration.scan import StackScan
@@ -121,6 +122,10 @@ _FINE_STEP_PX = 1.5
 #: (fraction of its radius; :func:`beyond_mirrored_horizon`)
 _MASK_ORTHOGRAPHIC = 1.2
 _MASK_PINHOLE = 1.05
+#: the rim score a pinhole camera's predicted rim needs (chrome spheres 17° off axis,
+#: whose rim is faint against the plane they mirror: 0.42–0.54); below it the circle was
+#: not the horizon but a rim fitted off centre (0.29–0.35), and the rim is searched for
+_PREDICTED_RIM_SCORE = 0.4
 
 
 def beyond_mirrored_horizon(scan: StackScan, maps, trail: np.ndarray, centre, radius: float,
@@ -139,8 +144,12 @@ def beyond_mirrored_horizon(scan: StackScan, maps, trail: np.ndarray, centre, ra
     edge is masked out for that search (a circle slid along it on one side), out to 1.2×
     with an orthographic camera, where the rim is concentric with it, and to 1.05× under a
     pinhole camera, where off axis it is not (1.2× hid the rim of 65 px chrome spheres 35°
-    off axis: lights 1.3° -> 26°). ``maps`` and the circle are in pixels of the reduced
-    stack less ``origin`` (a crop's corner).
+    off axis: lights 1.3° -> 26°). Under a pinhole camera the rim is first taken where the
+    camera model puts it outside that horizon (:func:`~calibration.horizon.rim_of_horizon`),
+    if an edge is there (:data:`_PREDICTED_RIM_SCORE`): searched 1.25–1.6× around the
+    horizon's centre, the circle ran along the horizon's edge on the side where the ring
+    between them is thin (52 px chrome spheres 17° off axis: lights 23° off). ``maps`` and
+    the circle are in pixels of the reduced stack less ``origin`` (a crop's corner).
     """
     org = np.asarray(origin, np.float64)
     h, w = scan.reduced.shape[1:]
@@ -151,9 +160,15 @@ def beyond_mirrored_horizon(scan: StackScan, maps, trail: np.ndarray, centre, ra
     if not is_mirrored_horizon(below, outside):
         return centre, radius, score
     mask = (_MASK_ORTHOGRAPHIC if f_px is None else _MASK_PINHOLE) * radius
-    o_centre, o_radius, o_score = search_circle(without_disc(maps, centre, mask), centre,
-                                                0.15 * radius, 1.25 * radius, o_hi,
-                                                maps[0][0].shape)
+    outer = without_disc(maps, centre, mask)
+    o_score = 0.0
+    if f_px is not None:
+        o_centre, o_radius = rim_of_horizon(scan, centre + org, radius, f_px)
+        o_centre = o_centre - org
+        o_score = float(circle_scores(outer, o_centre[None], np.array([o_radius]))[0, 0])
+    if o_score < _PREDICTED_RIM_SCORE:
+        o_centre, o_radius, o_score = search_circle(outer, centre, 0.15 * radius,
+                                                    1.25 * radius, o_hi, maps[0][0].shape)
     o_below, _o_outside = horizon_fractions(scan, trail, o_centre + org, o_radius, f_px)
     if clears_horizon(o_below):
         return o_centre, o_radius, o_score
