@@ -1,0 +1,55 @@
+"""Scenes of the stress benchmark (``python -m rtiacq.bench stress``, seed 2) that calibration
+once failed, each with its figures before and after the change that fixed it."""
+
+from __future__ import annotations
+
+import numpy as np
+from _scenes import light_error_deg, scene, true_sphere, truth
+
+from calibration.entry import CalibrationOptions, calibrate
+
+
+def _calibrated(tmp_path_factory, **cfg):
+    folder = scene(tmp_path_factory, **cfg)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    return t, res
+
+
+def test_spheres_on_a_gilded_relief(tmp_path_factory):
+    """Stress scene 2_33: two 61.5 px black spheres on a gold relief, whose frames show a
+    median of 369 glints; the spheres' highlights were not among the 16 largest spots kept
+    and no sphere was found. Found from trails of lone spots, and none of the relief's
+    ringed patches taken: measured fused lights 0.66° / 1.41° mean / max, radii −0.29 px."""
+    t, res = _calibrated(tmp_path_factory, size_px=(640, 640), lights=48, spheres=2,
+                         sphere_diameter_px=61.5, material="gold", mm_per_px=0.0328,
+                         relief_mm=3.15, seed=33)
+    assert len(res.spheres) == 2
+    for s in res.spheres:
+        ts = true_sphere(t, s.center_px)
+        assert np.hypot(*np.subtract(s.center_px, ts["center_px"])) < 0.5
+        assert abs(s.radius_px - ts["radius_px"]) < 0.5
+    err = light_error_deg(res, t)
+    print(f"gilded relief: lights mean {err.mean():.3f}° max {err.max():.3f}°")
+    assert err.mean() <= 1.0 and err.max() <= 2.0
+
+
+def test_chrome_spheres_off_axis_under_a_pinhole(tmp_path_factory):
+    """Stress scene 2_6: four 52 px chrome spheres mirroring a wood relief, 85 mm lens, at
+    the frame's corners (17° off axis). Each was taken at its mirrored horizon (radius 19.3
+    for 25.8 px) and the search outside it ran along the horizon's edge: lights 23.3° /
+    43.3° mean / max per sphere. With the rim where the camera model puts it outside the
+    horizon: measured 1.06° / 2.37° per sphere, fused 0.45° / 0.89°; the rims are faint
+    against the plane they mirror, and their fits come out 1.1–1.5 px large."""
+    t, res = _calibrated(tmp_path_factory, size_px=(640, 640), lights=36, spheres=4,
+                         sphere_diameter_px=52.4, sphere_kind="chrome", material="wood",
+                         vignetting=True, focal_mm=85.0, led_spread_pct=10.0, ambient=0.02,
+                         mm_per_px=0.1719, relief_mm=3.72, seed=6, sphere_reflections=True)
+    assert len(res.spheres) == 4
+    for s in res.spheres:
+        ts = true_sphere(t, s.center_px)
+        assert np.hypot(*np.subtract(s.center_px, ts["center_px"])) < 1.0
+        assert abs(s.radius_px - ts["radius_px"]) < 2.0
+    err = light_error_deg(res, t)
+    print(f"chrome off axis: lights mean {err.mean():.3f}° max {err.max():.3f}°")
+    assert err.mean() <= 0.8 and err.max() <= 1.5
