@@ -9,11 +9,18 @@ from _scenes import light_error_deg, scene, true_sphere, truth
 from calibration.entry import CalibrationOptions, calibrate
 
 
-def _calibrated(tmp_path_factory, **cfg):
+def _light_errors(tmp_path_factory, *, centre_px: float, radius_px: float, **cfg):
+    """Calibrate the scene ``cfg``; check that every sphere was found within ``centre_px``
+    and ``radius_px`` of the truth and nothing else; the fused lights' errors (deg)."""
     folder = scene(tmp_path_factory, **cfg)
     t = truth(folder)
     res = calibrate(folder / "frames", CalibrationOptions())
-    return t, res
+    assert len(res.spheres) == cfg["spheres"]
+    for s in res.spheres:
+        ts = true_sphere(t, s.center_px)
+        assert np.hypot(*np.subtract(s.center_px, ts["center_px"])) < centre_px
+        assert abs(s.radius_px - ts["radius_px"]) < radius_px
+    return light_error_deg(res, t)
 
 
 def test_spheres_on_a_gilded_relief(tmp_path_factory):
@@ -21,15 +28,9 @@ def test_spheres_on_a_gilded_relief(tmp_path_factory):
     median of 369 glints; the spheres' highlights were not among the 16 largest spots kept
     and no sphere was found. Found from trails of lone spots, and none of the relief's
     ringed patches taken: measured fused lights 0.66° / 1.41° mean / max, radii −0.29 px."""
-    t, res = _calibrated(tmp_path_factory, size_px=(640, 640), lights=48, spheres=2,
-                         sphere_diameter_px=61.5, material="gold", mm_per_px=0.0328,
-                         relief_mm=3.15, seed=33)
-    assert len(res.spheres) == 2
-    for s in res.spheres:
-        ts = true_sphere(t, s.center_px)
-        assert np.hypot(*np.subtract(s.center_px, ts["center_px"])) < 0.5
-        assert abs(s.radius_px - ts["radius_px"]) < 0.5
-    err = light_error_deg(res, t)
+    err = _light_errors(tmp_path_factory, centre_px=0.5, radius_px=0.5, size_px=(640, 640),
+                        lights=48, spheres=2, sphere_diameter_px=61.5, material="gold",
+                        mm_per_px=0.0328, relief_mm=3.15, seed=33)
     print(f"gilded relief: lights mean {err.mean():.3f}° max {err.max():.3f}°")
     assert err.mean() <= 1.0 and err.max() <= 2.0
 
@@ -41,15 +42,10 @@ def test_chrome_spheres_off_axis_under_a_pinhole(tmp_path_factory):
     43.3° mean / max per sphere. With the rim where the camera model puts it outside the
     horizon: measured 1.06° / 2.37° per sphere, fused 0.45° / 0.89°; the rims are faint
     against the plane they mirror, and their fits come out 1.1–1.5 px large."""
-    t, res = _calibrated(tmp_path_factory, size_px=(640, 640), lights=36, spheres=4,
-                         sphere_diameter_px=52.4, sphere_kind="chrome", material="wood",
-                         vignetting=True, focal_mm=85.0, led_spread_pct=10.0, ambient=0.02,
-                         mm_per_px=0.1719, relief_mm=3.72, seed=6, sphere_reflections=True)
-    assert len(res.spheres) == 4
-    for s in res.spheres:
-        ts = true_sphere(t, s.center_px)
-        assert np.hypot(*np.subtract(s.center_px, ts["center_px"])) < 1.0
-        assert abs(s.radius_px - ts["radius_px"]) < 2.0
-    err = light_error_deg(res, t)
+    err = _light_errors(tmp_path_factory, centre_px=1.0, radius_px=2.0, size_px=(640, 640),
+                        lights=36, spheres=4, sphere_diameter_px=52.4, sphere_kind="chrome",
+                        material="wood", vignetting=True, focal_mm=85.0, led_spread_pct=10.0,
+                        ambient=0.02, mm_per_px=0.1719, relief_mm=3.72, seed=6,
+                        sphere_reflections=True)
     print(f"chrome off axis: lights mean {err.mean():.3f}° max {err.max():.3f}°")
     assert err.mean() <= 0.8 and err.max() <= 1.5
