@@ -22,14 +22,6 @@ _HORIZON_FRAMES = 0.15
 _HORIZON_NONE = 0.02
 
 
-def _stray(fraction: float, n_frames: int | None) -> bool:
-    """At most :data:`_HORIZON_NONE` of the frames, or one frame: a relief's glint mirrored
-    near the rim (1 of 39 frames) must not hide a horizon that puts half the lights below
-    the plane, nor keep the rim outside it from clearing it."""
-    allowed = _HORIZON_NONE if not n_frames else max(_HORIZON_NONE, 1.000001 / n_frames)
-    return fraction <= allowed
-
-
 def spots_inside(trail: np.ndarray, centre, radius: float) -> np.ndarray:
     """(K,) bool: which of the trail's spots (u, v, frame) lie on the circle's disc (2 %
     slack for the rim's blur)."""
@@ -67,17 +59,17 @@ def horizon_fractions(scan: StackScan, trail: np.ndarray, centre, radius: float,
     return len(np.setdiff1d(seen, fr[above])) / len(seen), outside
 
 
-def is_mirrored_horizon(below: float, outside: float, n_frames: int | None = None) -> bool:
-    """From a circle's :func:`horizon_fractions` for a trail of ``n_frames`` frames: it puts
-    the lights of :data:`_HORIZON_FRAMES` of them below the horizon, and (almost) no frame's
+def is_mirrored_horizon(below: float, outside: float) -> bool:
+    """From a circle's :func:`horizon_fractions`: it puts the lights of
+    :data:`_HORIZON_FRAMES` of the trail's frames below the horizon, and (almost) no frame's
     spots lie outside it (a drifting stack's spots spread past any circle)."""
-    return _stray(outside, n_frames) and below >= _HORIZON_FRAMES
+    return outside <= _HORIZON_NONE and below >= _HORIZON_FRAMES
 
 
-def clears_horizon(below: float, n_frames: int | None = None) -> bool:
-    """From a circle's fraction of frames below the horizon (:func:`horizon_fractions`) for
-    a trail of ``n_frames`` frames: it puts (almost) no light there."""
-    return _stray(below, n_frames)
+def clears_horizon(below: float) -> bool:
+    """From a circle's fraction of frames below the horizon (:func:`horizon_fractions`):
+    it puts (almost) no light there."""
+    return below <= _HORIZON_NONE
 
 
 def rim_of_horizon(scan: StackScan, centre, radius: float, f_px: float,

@@ -156,9 +156,8 @@ def beyond_mirrored_horizon(scan: StackScan, maps, trail: np.ndarray, centre, ra
     o_hi = min(1.6 * radius, 0.3 * min(h, w))
     if o_hi <= 1.3 * radius:
         return centre, radius, score
-    n_frames = len(np.unique(trail[:, 2]))
     below, outside = horizon_fractions(scan, trail, centre + org, radius, f_px)
-    if not is_mirrored_horizon(below, outside, n_frames):
+    if not is_mirrored_horizon(below, outside):
         return centre, radius, score
     mask = (_MASK_ORTHOGRAPHIC if f_px is None else _MASK_PINHOLE) * radius
     outer = without_disc(maps, centre, mask)
@@ -171,7 +170,7 @@ def beyond_mirrored_horizon(scan: StackScan, maps, trail: np.ndarray, centre, ra
         o_centre, o_radius, o_score = search_circle(outer, centre, 0.15 * radius,
                                                     1.25 * radius, o_hi, maps[0][0].shape)
     o_below, _o_outside = horizon_fractions(scan, trail, o_centre + org, o_radius, f_px)
-    if clears_horizon(o_below, n_frames):
+    if clears_horizon(o_below):
         return o_centre, o_radius, o_score
     return centre, radius, score
 

@@ -102,15 +102,3 @@ def test_rim_of_horizon_matches_a_traced_sphere(f_mm, offset, tol):
     c, r = rim_of_horizon(scan, np.array([hu, hv]), hr, f_px)
     assert abs(r - rr) <= tol * rr
     assert np.hypot(c[0] - ru, c[1] - rv) <= tol * rr
-
-
-def test_one_stray_frame_is_allowed():
-    """A relief's glint mirrored near a chrome sphere's rim put one frame of 39 outside its
-    horizon circle (and below the plane for the rim outside it): one frame is a stray,
-    two are not; without a frame count the 2 % rule stands."""
-    from calibration.horizon import clears_horizon, is_mirrored_horizon
-
-    assert is_mirrored_horizon(0.5, 1 / 39, 39) and not is_mirrored_horizon(0.5, 2 / 39, 39)
-    assert clears_horizon(1 / 39, 39) and not clears_horizon(2 / 39, 39)
-    assert clears_horizon(0.02) and not clears_horizon(1 / 39)
-    assert not is_mirrored_horizon(0.1, 0.0, 39)  # too few lights below the plane
