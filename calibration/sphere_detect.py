@@ -2,8 +2,9 @@
 
 Detection works on the reduced stack of a :class:`~calibration.scan.StackScan`: every frame's
 bright specular spots (much brighter than the pixel's median over the stack) are collected,
-spots from many frames that cluster in one place form a highlight trail, and the circle around
-each trail is found by a search over centre and radius for the strongest radial edge of the
+spots from many frames that cluster in one place form a highlight trail (on a glinting relief:
+a disc with one spot a frame; :mod:`calibration.spot_trails`), and the circle around each
+trail is found by a search over centre and radius for the strongest radial edge of the
 stack's max and median images (:mod:`calibration.circle_search`).
 :func:`calibration.spheres.refine_sphere` then fits each circle to sub-pixel.
 """
