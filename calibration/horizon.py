@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from calibration.circle import fit_circle_kasa
 from calibration.reflection import directions_orthographic, directions_perspective
 from calibration.scan import StackScan
 
@@ -85,8 +86,6 @@ def rim_of_horizon(scan: StackScan, centre, radius: float, f_px: float,
     radial direction (off axis the rim is longer radially). Against a traced sphere it is
     exact on the axis and 2.8 % large 33° off it; it starts the rim's own fit.
     """
-    from calibration.circle import fit_circle_kasa
-
     s = float(scan.scale)
     seen_c, seen_r = scan.to_full(centre), float(radius) * s
     c, r = seen_c.copy(), seen_r * np.sqrt(2.0)

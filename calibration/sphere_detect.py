@@ -129,6 +129,17 @@ _MASK_PINHOLE = 1.05
 _PREDICTED_RIM_SCORE = 0.4
 
 
+def _predicted_rim(scan: StackScan, maps, centre, radius: float, f_px: float, origin
+                   ) -> tuple[np.ndarray, float, float] | None:
+    """The rim (centre, radius, score) a pinhole camera puts outside the mirrored horizon
+    (:func:`~calibration.horizon.rim_of_horizon`), or None where ``maps`` show no edge
+    there (:data:`_PREDICTED_RIM_SCORE`)."""
+    c, r = rim_of_horizon(scan, centre + origin, radius, f_px)
+    c = c - origin
+    score = float(circle_scores(maps, c[None], np.array([r]))[0, 0])
+    return (c, r, score) if score >= _PREDICTED_RIM_SCORE else None
+
+
 def beyond_mirrored_horizon(scan: StackScan, maps, trail: np.ndarray, centre, radius: float,
                             score: float, f_px: float | None, *, origin=(0.0, 0.0)
                             ) -> tuple[np.ndarray, float, float]:
@@ -162,14 +173,10 @@ def beyond_mirrored_horizon(scan: StackScan, maps, trail: np.ndarray, centre, ra
         return centre, radius, score
     mask = (_MASK_ORTHOGRAPHIC if f_px is None else _MASK_PINHOLE) * radius
     outer = without_disc(maps, centre, mask)
-    o_score = 0.0
-    if f_px is not None:
-        o_centre, o_radius = rim_of_horizon(scan, centre + org, radius, f_px)
-        o_centre = o_centre - org
-        o_score = float(circle_scores(outer, o_centre[None], np.array([o_radius]))[0, 0])
-    if o_score < _PREDICTED_RIM_SCORE:
-        o_centre, o_radius, o_score = search_circle(outer, centre, 0.15 * radius,
-                                                    1.25 * radius, o_hi, maps[0][0].shape)
+    predicted = None if f_px is None else _predicted_rim(scan, outer, centre, radius, f_px,
+                                                          org)
+    o_centre, o_radius, o_score = predicted or search_circle(
+        outer, centre, 0.15 * radius, 1.25 * radius, o_hi, maps[0][0].shape)
     o_below, _o_outside = horizon_fractions(scan, trail, o_centre + org, o_radius, f_px)
     if clears_horizon(o_below):
         return o_centre, o_radius, o_score
@@ -210,7 +217,7 @@ def detect_spheres(scan: StackScan, *, min_radius_px: float = 15.0, max_spheres:
     trails = [(t, 0.0) for t in linked_trails(spots, (h, w))]
     if cluttered(blobs, n):
         trails += [(t, _LONE_MIN_SCORE) for t in lone_spot_trails(
-            blobs[:, :3], (h, w), n, min_radius_px=max(0.5 * min_radius_px / s, 2.0),
+            blobs[:, :3], (h, w), min_radius_px=max(0.5 * min_radius_px / s, 2.0),
             max_radius_px=0.2 * min(h, w), min_frames=max(min_frames, int(np.ceil(0.75 * n))))]
     for sel, min_score in trails:
         frames, inverse, count = np.unique(sel[:, 2], return_inverse=True,

@@ -1,7 +1,7 @@
 """Grouping highlight spots into trails: the spots one sphere leaves over the stack.
 
-Spots are (K, 3) ``u, v, frame`` in the reduced stack's pixels (or (K, 4) with the blob's
-area last), as :func:`calibration.sphere_detect.highlight_spots` gives them.
+Spots are (K, 3) ``u, v, frame`` in the reduced stack's pixels, sorted by frame, as
+:func:`calibration.sphere_detect.highlight_spots` gives them.
 
 Two ways, for two kinds of frame:
 
@@ -57,20 +57,21 @@ def linked_trails(spots: np.ndarray, shape: tuple[int, int]) -> list[np.ndarray]
     return groups
 
 
-def lone_spot_trails(spots: np.ndarray, shape: tuple[int, int], n_frames: int, *,
-                     min_radius_px: float, max_radius_px: float, min_frames: int,
+def lone_spot_trails(spots: np.ndarray, shape: tuple[int, int], *, min_radius_px: float,
+                     max_radius_px: float, min_frames: int,
                      max_trails: int = 16) -> list[np.ndarray]:
     """Trails in cluttered frames: the spots of discs that hold exactly one spot in at least
     ``min_frames`` frames.
 
     Discs of radius ``min_radius_px`` … ``max_radius_px`` (steps of 1.4×) are tried at every
-    position of a grid of a quarter radius (spots counted by their grid cell). Of the discs that hold one spot in enough
-    frames, those with the most such frames are taken first, the largest of equals; each
-    gives the spots inside it unless most of them are in a trail taken already. At most
-    ``max_trails``.
+    position of a grid of a quarter radius (spots counted by their grid cell). Of the discs
+    that hold one spot in enough frames, those with the most such frames are taken first,
+    the largest of equals; each gives the spots inside it unless most of them are in a
+    trail taken already. At most ``max_trails``.
     """
     h, w = shape
     frames = spots[:, 2].astype(np.int64)
+    by_frame = [np.flatnonzero(frames == i) for i in np.unique(frames)]
     discs: list[tuple[int, float, np.ndarray]] = []  # lone frames, radius, its spots
     rho = max(float(min_radius_px), 2.0)
     while rho <= max_radius_px:
@@ -78,15 +79,14 @@ def lone_spot_trails(spots: np.ndarray, shape: tuple[int, int], n_frames: int, *
         gh, gw = int(np.ceil(h / cell)), int(np.ceil(w / cell))
         k = int(np.ceil(rho / cell))
         disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * k + 1, 2 * k + 1))
+        kernel = disc.astype(np.float32)
         gu = np.clip((spots[:, 0] / cell).astype(np.int64), 0, gw - 1)
         gv = np.clip((spots[:, 1] / cell).astype(np.int64), 0, gh - 1)
         lone = np.zeros((gh, gw), np.float32)
-        for i in np.unique(frames):
-            sel = frames == i
+        for sel in by_frame:
             count = np.zeros((gh, gw), np.float32)
             np.add.at(count, (gv[sel], gu[sel]), 1.0)
-            inside = cv2.filter2D(count, -1, disc.astype(np.float32),
-                                  borderType=cv2.BORDER_CONSTANT)
+            inside = cv2.filter2D(count, -1, kernel, borderType=cv2.BORDER_CONSTANT)
             lone += np.abs(inside - 1.0) < 0.5
         best = cv2.dilate(lone, disc, borderType=cv2.BORDER_CONSTANT, borderValue=0)
         for pv, pu in np.argwhere((lone >= min_frames) & (lone >= best)):

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from rtiacq.bench._timing import print_table
+from rtiacq.core.geometry import angle_between_deg
 
 #: Lights at or above this elevation are scored; grazing ones are reported apart by the
 #: calibration itself.
@@ -72,12 +73,6 @@ def random_scene(seed: int, index: int, *, size_px: tuple[int, int] | None = Non
     )
 
 
-def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
-    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
-    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)))
-
-
 def score(res, truth: dict) -> dict:
     """Errors of one calibration against its scene's truth (see the module docstring)."""
     true_dirs = np.array([led["direction"] for led in truth["lights"]["leds"]])
@@ -90,7 +85,7 @@ def score(res, truth: dict) -> dict:
         found += 1
         centre_px.append(math.dist(ts["center_px"], sph.center_px))
         radius_px.append(sph.radius_px - ts["radius_px"])
-        e = _angle_deg(res.sphere_directions[k], np.array(ts["directions"]))[scored]
+        e = angle_between_deg(res.sphere_directions[k], np.array(ts["directions"]))[scored]
         missing += int(np.sum(~np.isfinite(e)))
         errs.append(e[np.isfinite(e)])
     e = np.concatenate(errs) if errs else np.array([])
@@ -105,7 +100,7 @@ def score(res, truth: dict) -> dict:
            "model": res.model.chosen,
            "true_model": "directional" if truth["lights"]["kind"] == "directional" else "near"}
     if row["true_model"] == "directional":
-        f = _angle_deg(res.lights.directions, true_dirs)[scored]
+        f = angle_between_deg(res.lights.directions, true_dirs)[scored]
         f = f[np.isfinite(f)]
         if f.size:
             row["fused_mean_deg"], row["fused_max_deg"] = float(f.mean()), float(f.max())
@@ -120,8 +115,8 @@ def run_scene(seed: int, index: int, keep: Path | None, size_px=None) -> dict:
 
     cfg = random_scene(seed, index, size_px=size_px)
     name = f"{seed}_{index}"
-    with tempfile.TemporaryDirectory() as tmp:
-        folder = (keep if keep is not None else Path(tmp)) / name
+    with nullcontext(keep) if keep is not None else tempfile.TemporaryDirectory() as where:
+        folder = Path(where) / name
         t_render = math.nan
         if not (folder / "truth" / "truth.json").is_file():
             t0 = time.perf_counter()

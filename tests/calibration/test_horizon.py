@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from calibration.horizon import horizon_fractions
+from calibration.circle import fit_circle_kasa
+from calibration.horizon import horizon_fractions, rim_of_horizon
 
 
 class _Scan:
@@ -47,8 +48,6 @@ def _traced_rim_and_horizon(f_px: float, size_px, centre_mm, radius_mm: float):
     by ray through a pinhole camera at the origin looking down -z (independently of
     calibration.reflection), from 96 boundary points: the rim's centre and its semi-axis
     across the radial direction (u, v, r), the horizon's fitted circle (u, v, r)."""
-    from calibration.circle import fit_circle_kasa
-
     pp = ((size_px[0] - 1) / 2.0, (size_px[1] - 1) / 2.0)
     c = np.asarray(centre_mm, np.float64)
     cu, cv = pp[0] + f_px * c[0] / -c[2], pp[1] - f_px * c[1] / -c[2]
@@ -87,8 +86,6 @@ def test_rim_of_horizon_matches_a_traced_sphere(f_mm, offset, tol):
     semi-axis across the radial direction). Exact on the axis; 33° off it (a 35 mm lens,
     the frame's corner) 2.8 % (the model places the sphere on the ray through the rim's
     centre): a start for the rim's own fit, which searches ±15 %."""
-    from calibration.horizon import rim_of_horizon
-
     size_px = (640, 640)
     f_px = f_mm / 36.0 * size_px[0]
     field_mm = 240.0  # the frame's width on the plane; the sphere 4 % of it across

@@ -38,7 +38,7 @@ def test_lone_spots_find_spheres_in_a_glinting_relief(per_frame):
     largest = spots[np.concatenate([np.flatnonzero(spots[:, 2] == i)[:16]
                                     for i in range(N_FRAMES)])]
     assert max(len(g) for g in linked_trails(largest, SHAPE)) > 0.9 * len(largest)
-    found = lone_spot_trails(spots, SHAPE, N_FRAMES, min_radius_px=7.5,
+    found = lone_spot_trails(spots, SHAPE, min_radius_px=7.5,
                              max_radius_px=0.2 * min(SHAPE), min_frames=36)
     assert len(found) == 2  # no trail on the relief
     for (c, _r), truth in zip(spheres, trails, strict=True):
