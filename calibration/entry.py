@@ -30,7 +30,7 @@ from calibration.per_sphere import search_tilt_deg, sphere_directions, sphere_hi
 from calibration.register import warps_from_shifts
 from calibration.report import overlay_inputs
 from calibration.rim_drift import verify_shifts
-from calibration.scan import frame_source, scan_frames
+from calibration.scan import frame_source, gray_reader, scan_frames
 from calibration.second_pass import SMEAR_PX, SpherePass, second_pass
 from calibration.silhouette import sphere_cones
 from calibration.spheres import (
@@ -207,7 +207,9 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     if n < 2:
         raise CalibrationError(f"{n} frame(s): calibration needs a stack of frames")
     budget = None if opt.memory_budget_mb is None else int(opt.memory_budget_mb * 1024**2)
-    scan = scan_frames(reader, n, encoding=encoding, names=names, progress=progress,
+    # a JPEG stack is decoded straight to luma, unless the dark frame is subtracted in RGB
+    read = reader if dark_name else gray_reader(mlic, paths, reader)
+    scan = scan_frames(read, n, encoding=encoding, names=names, progress=progress,
                        memory_budget_bytes=budget)
     _check_white_regions(opt.white_regions, scan.size_px)
     if opt.white_frames:  # a folder that cannot serve fails before the work, not after

@@ -274,3 +274,17 @@ def frame_source(mlic):
     if enc is None:
         enc = read_image(paths[0]).encoding
     return [p.name for p in paths], [str(p) for p in paths], reader, enc
+
+
+def gray_reader(mlic, paths: list[str], reader: Callable[[int], np.ndarray]
+                ) -> Callable[[int], np.ndarray]:
+    """The decoder :func:`scan_frames` is given: a stack of JPEG files is decoded straight
+    to luma (:func:`rtiacq.core.imageio.read_gray`, the JPEG's own Y channel, about 2.3×
+    faster than RGB); anything else (an MLIC in memory, PNG, TIFF, RAW) through ``reader``,
+    whose RGB ``scan_frames`` turns gray itself."""
+    from rtiacq.core.imageio import read_gray
+
+    if hasattr(mlic, "native") or not paths or not all(
+            Path(p).suffix.lower() in (".jpg", ".jpeg") for p in paths):
+        return reader
+    return lambda i: read_gray(paths[i])

@@ -132,17 +132,7 @@ def _decode_raster(p: Path, data: bytes) -> np.ndarray:
         _check_jpeg_complete(p, data)
     elif ext == ".png":
         _check_png_complete(p, data)
-    buf = np.frombuffer(data, dtype=np.uint8)
-    level = cv2.utils.logging.getLogLevel()
-    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)  # we raise instead
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
-    finally:
-        cv2.utils.logging.setLogLevel(level)
-    if img is None:
-        raise InputError("cannot decode image (corrupt, truncated or unsupported)", path=p)
+    img = _imdecode(p, data, cv2.IMREAD_UNCHANGED)
     if img.dtype not in (np.uint8, np.uint16):
         raise InputError(f"unsupported sample type {img.dtype}; use 8- or 16-bit integers",
                          path=p)
@@ -157,6 +147,45 @@ def _decode_raster(p: Path, data: bytes) -> np.ndarray:
     else:
         raise InputError(f"unsupported channel count {img.shape[2]}", path=p)
     return np.ascontiguousarray(img)
+
+
+def _imdecode(p: Path, data: bytes, flags: int) -> np.ndarray:
+    """``cv2.imdecode`` with OpenCV's own messages silenced: a file it cannot decode raises
+    one InputError naming it."""
+    import cv2
+
+    level = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)  # we raise instead
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            img = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), flags)
+    finally:
+        cv2.utils.logging.setLogLevel(level)
+    if img is None:
+        raise InputError("cannot decode image (corrupt, truncated or unsupported)", path=p)
+    return img
+
+
+def read_gray(path: str | os.PathLike) -> np.ndarray:
+    """An image's Rec. 601 luma at native depth, (H, W) uint8 or uint16.
+
+    For a JPEG this is the decoder's own Y channel (JFIF's Y is Rec. 601 luma of the encoded
+    RGB), decoded without upsampling the chroma or converting colour: about 2.3× faster than
+    :func:`read_image` on 12 MP frames, and within one code value of the gray of its RGB
+    except where the RGB clips (highlights: up to 6). Other files: the gray of
+    :func:`read_image`'s RGB. The same checks and errors as :func:`read_image`; EXIF
+    orientation is ignored, as there."""
+    import cv2
+
+    p = Path(path)
+    if p.suffix.lower() not in (".jpg", ".jpeg"):
+        return cv2.cvtColor(read_image(p).pixels, cv2.COLOR_RGB2GRAY)
+    data = _read_bytes(p)
+    if not data:
+        raise InputError("image file is empty", path=p)
+    _check_jpeg_complete(p, data)
+    return _imdecode(p, data, cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION)
 
 
 def _check_jpeg_complete(p: Path, data: bytes) -> None:

@@ -74,3 +74,28 @@ def test_default_budget_is_positive_and_capped():
 
     b = default_memory_budget_bytes()
     assert 0 < b <= 4 * 1024**3
+
+
+def test_jpeg_stacks_are_scanned_from_their_luma(tmp_path):
+    """A folder of JPEGs is decoded straight to luma (read_gray); PNGs and an MLIC in memory
+    keep the RGB reader, whose gray scan_frames takes itself: both scans agree within one
+    code value where nothing clips."""
+    from calibration.scan import frame_source, gray_reader
+    from rtiacq.core.imageio import read_gray, write_image
+
+    frames = [np.rint(_textured(48, 64, seed=k) * 255).astype(np.uint8) for k in range(3)]
+    for ext in ("jpg", "png"):
+        paths = []
+        for k, f in enumerate(frames):
+            paths.append(tmp_path / f"f{k}.{ext}")
+            rgb = np.stack([f, f // 2, f // 3], axis=2)
+            write_image(paths[-1], rgb)
+        _names, spaths, reader, enc = frame_source(paths)
+        read = gray_reader(paths, spaths, reader)
+        assert (read is reader) == (ext == "png")
+        scan = scan_frames(read, 3, encoding=enc)
+        via_rgb = scan_frames(reader, 3, encoding=enc)
+        if ext == "jpg":
+            assert np.array_equal(scan.gray[1], read_gray(paths[1]))
+        d = np.abs(scan.gray.astype(int) - via_rgb.gray)
+        assert d.max() <= 1, d.max()

@@ -5,7 +5,14 @@ from hypothesis import strategies as st
 
 from rtiacq.core.colour import srgb_to_linear
 from rtiacq.core.errors import InputError
-from rtiacq.core.imageio import image_size, read_float, read_image, to_float, write_image
+from rtiacq.core.imageio import (
+    image_size,
+    read_float,
+    read_gray,
+    read_image,
+    to_float,
+    write_image,
+)
 
 
 def _rand16(h=37, w=53, seed=0):
@@ -109,12 +116,36 @@ def test_bad_inputs_name_the_file(tmp_path):
     for name, blob in cases.items():
         p = tmp_path / name
         p.write_bytes(blob)
-        with pytest.raises(InputError) as ei:
-            read_image(p)
-        msg = str(ei.value)
-        assert name in msg and "\n" not in msg, msg
-    with pytest.raises(InputError, match="missing.jpg"):
-        read_image(tmp_path / "missing.jpg")
+        for reader in (read_image, read_gray):
+            with pytest.raises(InputError) as ei:
+                reader(p)
+            msg = str(ei.value)
+            assert name in msg and "\n" not in msg, msg
+    for reader in (read_image, read_gray):
+        with pytest.raises(InputError, match="missing.jpg"):
+            reader(tmp_path / "missing.jpg")
+
+
+def test_gray_of_a_jpeg_is_the_luma_of_its_rgb(tmp_path):
+    """read_gray decodes a JPEG's own Y channel: within one code value of the Rec. 601 gray of
+    read_image's RGB wherever the RGB does not clip; other files give that gray exactly."""
+    import cv2
+
+    rng = np.random.default_rng(5)
+    yy, xx = np.mgrid[0:96, 0:128]
+    px = np.stack([40 + xx, 30 + yy, 200 - xx], axis=2).astype(np.float64)
+    px = np.clip(px + rng.normal(0, 3, px.shape), 0, 255).astype(np.uint8)
+    for ext in ("jpg", "png"):
+        p = tmp_path / f"g.{ext}"
+        write_image(p, px)
+        g = read_gray(p)
+        ref = cv2.cvtColor(read_image(p).pixels, cv2.COLOR_RGB2GRAY)
+        assert g.shape == (96, 128) and g.dtype == np.uint8
+        d = np.abs(g.astype(int) - ref)
+        if ext == "png":
+            assert d.max() == 0
+        else:
+            assert d.max() <= 1 and d.mean() < 0.2, (d.max(), d.mean())
 
 
 def test_jpeg_with_trailing_data_is_fine(tmp_path):
