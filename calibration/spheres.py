@@ -33,7 +33,8 @@ class Sphere:
     """A calibration sphere in full-resolution pixel coordinates (u right, v down).
 
     ``silhouette_quantile``: the quantile of the stack that its silhouette image was read
-    on (:func:`rim_images`)."""
+    on (:func:`rim_images`); ``rim_steepness``: the median |d/dρ| (linear light per px) of
+    that image at the fitted rim, which a drift left in the stack flattens."""
 
     id: int
     center_px: tuple[float, float]
@@ -46,6 +47,7 @@ class Sphere:
     n_edge_points: int = 0
     rim: str = "edge"
     silhouette_quantile: float = 0.5
+    rim_steepness: float = 0.0
 
 
 def crop_box(center_px, radius_px: float, size_px: tuple[int, int], *,
@@ -152,11 +154,14 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
     c = np.array([center_px[0] - u0, center_px[1] - v0], dtype=np.float64)
     r = float(radius_px)
     best: CircleFit | None = None
+    steepness = 0.0
     for search in (0.15, 0.05, 0.03):
         fits = []
-        for img, excl in zip(images, excludes, strict=True):
-            pts, _strength = radial_edge_points(img, c, r, n_rays=n_rays, search=search,
-                                                step_px=0.25, exclude=excl)
+        for k, (img, excl) in enumerate(zip(images, excludes, strict=True)):
+            pts, strength = radial_edge_points(img, c, r, n_rays=n_rays, search=search,
+                                               step_px=0.25, exclude=excl)
+            if k == 1 and len(strength):
+                steepness = float(np.median(strength))
             ok = len(pts) >= max(8, n_rays // 2)
             fits.append(fit_circle(pts, huber_px=0.5) if ok else None)
         if fits[0] is None and fits[1] is None:
@@ -176,7 +181,7 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
         c, r = np.array(best.center_px), best.radius_px
     return Sphere(sphere_id, (float(c[0] + u0), float(c[1] + v0)), float(r), kind,
                   best.rms_px, best.center_sigma_px, best.radius_sigma_px, source,
-                  best.n_points, rim, silhouette_quantile=quantile)
+                  best.n_points, rim, silhouette_quantile=quantile, rim_steepness=steepness)
 
 
 def renumber(spheres: list[Sphere]) -> list[Sphere]:
@@ -196,8 +201,23 @@ def find_spheres(scan: StackScan, *, kind: str = "black",
     return renumber(spheres)
 
 
-def _rounder(new: Sphere, old: Sphere, gain: float) -> bool:
-    return np.isfinite(new.fit_rms_px) and new.fit_rms_px < gain * old.fit_rms_px
+_STEEPER = 1.5  # a registered rim this much steeper is the drift undone
+
+
+def _registered_better(new: Sphere, old: Sphere, gain: float) -> bool:
+    """Whether the fit on the registered stack replaces the old one: it fits markedly
+    better (RMS below ``gain`` × the old), or its rim is markedly steeper
+    (:data:`_STEEPER`: the drift undone) and it fits not markedly worse. A drifting stack's
+    smeared rim can fit a clean circle (the disc every frame covers): simulated 800 px,
+    drifts to 5.6 px, a 30.7 px sphere read 28.9 px at 0.044 px RMS; registered, 30.9 px at
+    0.053 px, its rim 2.2× steeper. Steepness alone does not decide: the old fit may have
+    taken another edge (a 25.6 px sphere's contact shadow at 26.2 px, RMS 0.13 px, was
+    steeper than the registered rim at 25.5 px, RMS 0.05 px)."""
+    if not np.isfinite(new.fit_rms_px):
+        return False
+    return bool(new.fit_rms_px < gain * old.fit_rms_px
+                or (new.rim_steepness >= _STEEPER * old.rim_steepness
+                    and new.fit_rms_px <= 1.5 * old.fit_rms_px + 0.05))
 
 
 def _search_registered(scan: StackScan, shifts_px: np.ndarray, old: Sphere,
@@ -243,7 +263,8 @@ def refit_registered(scan: StackScan, spheres: list[Sphere], shifts_px: np.ndarr
     and past a mirrored horizon, which the drift had hidden from detection);
     without it (better shifts, spheres already close) the rim is refined from the current
     circle. A new fit replaces the old one only where its rim fits markedly better (RMS
-    below ``gain`` × the old one): a wrong drift must not move a good sphere. Returns the
+    below ``gain`` × the old one) or is markedly steeper (:func:`_registered_better`): a
+    wrong drift must not move a good sphere. Returns the
     spheres (same ids) and how many were replaced.
     """
     shifts_px = np.asarray(shifts_px, np.float64).reshape(-1, 2)
@@ -253,7 +274,7 @@ def refit_registered(scan: StackScan, spheres: list[Sphere], shifts_px: np.ndarr
         c, r = (_search_registered(scan, shifts_px, old, f_px) if search
                 else (old.center_px, old.radius_px))
         new = refine_sphere(view, c, r, sphere_id=old.id, kind=old.kind, source=old.source)
-        if _rounder(new, old, gain):
+        if _registered_better(new, old, gain):
             out.append(new)
             replaced += 1
         else:

@@ -49,3 +49,27 @@ def test_chrome_spheres_off_axis_under_a_pinhole(tmp_path_factory):
                         sphere_reflections=True)
     print(f"chrome off axis: lights mean {err.mean():.3f}° max {err.max():.3f}°")
     assert err.mean() <= 0.8 and err.max() <= 1.5
+
+
+def test_drifting_spheres_refitted_where_the_registered_rim_is_steeper(tmp_path_factory):
+    """Stress scene 2_26: two 61.4 px chrome spheres on a multi-material relief, drifting up
+    to 5.7 px. Decoded from the JPEGs' luma, the corner sphere's smeared rim on the
+    unregistered stack fitted a clean but small circle (r 28.9 px for 30.7, RMS 0.044 px),
+    and the fit on the registered stack (r 30.9, RMS 0.053 px) did not replace it, since only
+    a markedly lower RMS could: the lights read 5.8° and 2.7° mean per sphere, and near. The
+    registered rim is 2.2× steeper, which now replaces it: measured fused 0.28° / 0.58° mean
+    / max, directional."""
+    folder = scene(tmp_path_factory, size_px=(800, 600), lights=48, sphere_diameter_px=61.4,
+                   sphere_kind="chrome", material="multi", vignetting=True, drift_px=5.67,
+                   led_spread_pct=10.0, mm_per_px=0.0621, relief_mm=1.52, seed=26)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    assert len(res.spheres) == 2
+    for s in res.spheres:
+        ts = true_sphere(t, s.center_px)
+        assert abs(s.radius_px - ts["radius_px"]) < 0.4
+    err = light_error_deg(res, t)
+    print(f"drifting chrome: lights mean {err.mean():.3f}° max {err.max():.3f}°, "
+          f"{res.model.chosen}")
+    assert res.model.chosen == "directional"
+    assert err.mean() <= 0.5 and err.max() <= 1.0
