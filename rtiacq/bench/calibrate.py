@@ -2,8 +2,9 @@
 
 ``python -m rtiacq.bench calibrate [FOLDER] [--align auto|off] [--memory-budget-mb MB]``: by
 default the 41 frames of 4608×2592 in ``../shared/data/simplertidome/coin_two_spheres``.
-Reports the decode-only time (``rtiacq.bench.decode.decode_seconds``), the calibration time
-(its own decoding included, outputs written to a temporary folder), their ratio, the peak RSS
+Reports the decode-only time (``rtiacq.bench.decode.decode_seconds``: to RGB, the target's
+baseline; and to luma alone, as calibration decodes a JPEG), the calibration time (its own
+decoding included, outputs written to a temporary folder), their ratios, the peak RSS
 of the process and the peak of its anonymous memory during calibration (RSS less the file
 pages: with ``--memory-budget-mb 0`` the full-resolution gray is memory-mapped and leaves it).
 """
@@ -50,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
 
     found = find_input(folder)
     t_dec = decode_seconds(found.frame_paths, repeat=args.repeat)
+    t_luma = decode_seconds(found.frame_paths, repeat=args.repeat, luma=True)
     with tempfile.TemporaryDirectory() as tmp:
         opts = CalibrationOptions(align=args.align, memory_budget_mb=args.memory_budget_mb)
         with AnonPeak() as anon:
@@ -61,7 +63,8 @@ def main(argv: list[str] | None = None) -> int:
         _loo(found, res)
     row = {"folder": folder.name, "frames": len(res.frames),
            "size": f"{res.size_px[0]}x{res.size_px[1]}", "spheres": len(res.spheres),
-           "decode_s": t_dec, "calibrate_s": t_cal, "ratio": t_cal / t_dec,
+           "decode_s": t_dec, "luma_s": t_luma, "calibrate_s": t_cal,
+           "ratio": t_cal / t_dec, "ratio_luma": t_cal / t_luma,
            "peak_rss_mb": peak_rss_mb(), "peak_anon_mb": anon.peak_mb,
            "model": res.model.chosen}
     if args.json:

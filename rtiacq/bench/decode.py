@@ -15,17 +15,20 @@ from pathlib import Path
 
 from rtiacq.bench import shared_data_dir
 from rtiacq.bench._timing import peak_rss_mb, print_table, timed
-from rtiacq.core.imageio import read_image
+from rtiacq.core.imageio import read_gray, read_image
 
 
-def decode_seconds(paths: Sequence[str | os.PathLike], *, repeat: int = 1) -> float:
-    """Best wall time (s) over ``repeat`` runs to decode every file of ``paths`` once."""
+def decode_seconds(paths: Sequence[str | os.PathLike], *, repeat: int = 1,
+                   luma: bool = False) -> float:
+    """Best wall time (s) over ``repeat`` runs to decode every file of ``paths`` once: to
+    RGB (``read_image``), or with ``luma`` to gray as calibration does (``read_gray``: a
+    JPEG's own Y channel)."""
     files = [Path(p) for p in paths]
 
     def run() -> int:
         total = 0
         for p in files:
-            total += read_image(p).pixels.size
+            total += read_gray(p).size if luma else read_image(p).pixels.size
         return total
 
     return timed(run, repeat=repeat).seconds

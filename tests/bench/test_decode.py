@@ -10,6 +10,7 @@ def test_decode_bench_runs(tmp_path, capsys):
     for i in range(3):
         write_image(tmp_path / f"f{i}.png", np.zeros((20, 30, 3), np.uint8))
     assert decode_seconds(sorted(tmp_path.glob("*.png"))) > 0
+    assert decode_seconds(sorted(tmp_path.glob("*.png")), luma=True) > 0
     assert main([str(tmp_path), "--repeat", "1", "--json"]) == 0
     rows = [json.loads(r) for r in capsys.readouterr().out.strip().splitlines()]
     row = rows[0]
