@@ -194,7 +194,7 @@ def test_coin_circles_match_the_disc_seen_in_a_lit_frame(coin, coin_result):
                    "test_coin_circles_match_the_disc_seen_in_a_lit_frame). With Relight's "
                    "circles, Relight's highlight rule reproduces info.json to 1.09 deg; our "
                    "highlights lie 0.6 / 2.7 px (median) from Relight's; with our circles we "
-                   "are 20.6 deg off. rtiacq's lights relight better (leave-one-out HSH3 "
+                   "are 20.7 deg off. rtiacq's lights relight better (leave-one-out HSH3 "
                    "30.58 vs 30.17 dB)")
 def test_coin_two_spheres_within_1_5_degrees(coin, coin_result):
     ref = np.array(json.loads((coin / "output" / "info.json").read_text())["lights"])
