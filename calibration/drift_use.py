@@ -68,7 +68,7 @@ _LARGE_FRAME_PX = 2_000_000
 _LARGE_WINDOW_PX, _LARGE_ITERATIONS = 128, 4
 _ERODE_PX = 0  # eroding the lit mask by 2-3 px (cast-shadow edges) measured worse: 0.85-0.95 px
 _MIN_LIT_FRAMES = 8  # the leave-one-out fit (3 terms) needs a few more frames than terms
-_MIN_MATCH = 0.95  # a frame's match with its prediction to count (simulated: ≥ 0.96)
+MIN_MATCH = 0.95  # a frame's match with its prediction to count (simulated: ≥ 0.96)
 # ... and its misfit at most this × the median frame's (simulated: stone ≤ 2.0×; the zenith
 # frame of the multi-material scene 2.9–4×, which reads up to 0.27 px on a stationary stack)
 _MAX_MISFIT = 2.5
@@ -115,7 +115,7 @@ class RefinedDrift:
     match : (N,) float64
         Each frame's normalised cross-correlation with its prediction (NaN without a light).
     trusted : (N,) bool
-        Frames with a light whose match is at least ``_MIN_MATCH`` and whose misfit (median
+        Frames with a light whose match is at least ``MIN_MATCH`` and whose misfit (median
         |residual| in units of each pixel's typical one) is at most ``_MAX_MISFIT`` × the
         median frame's.
     credible : bool
@@ -155,7 +155,7 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
     and masks out what of them remains in it; it lies nearest the frame centre, or nearest
     ``target_px`` (the local drifts of :mod:`calibration.affine`, which widen the search by
     ``extra_margin_px`` beyond the start). Frames without a light keep ``shifts``.
-    When the model does not describe the scene (median match below ``_MIN_MATCH`` after the
+    When the model does not describe the scene (median match below ``MIN_MATCH`` after the
     first iteration, e.g. the metal coin of coin_two_spheres: 0.54) it stops there and the
     result is not credible. Frames left matching poorly get a second start
     (:func:`_retry_weak`).
@@ -187,8 +187,8 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
             break
     ref, _last, match_lit, misfit = refine_with_model(
         crops, start, basis, margin=m, size=(rw, rh), iterations=iterations, mask=keep,
-        erode_px=_ERODE_PX, min_median_match=_MIN_MATCH)
-    if np.median(match_lit) >= _MIN_MATCH:
+        erode_px=_ERODE_PX, min_median_match=MIN_MATCH)
+    if np.median(match_lit) >= MIN_MATCH:
         ref, match_lit, misfit = _retry_weak(crops, ref, match_lit, misfit, basis, m,
                                              (rw, rh), keep, iterations)
     out[idx] = ref
@@ -196,7 +196,7 @@ def refine_with_lights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
     match = np.full(len(out), np.nan)
     match[idx] = match_lit
     trusted = np.zeros(len(out), bool)
-    trusted[idx] = (match_lit >= _MIN_MATCH) & (misfit <= _MAX_MISFIT * np.median(misfit))
+    trusted[idx] = (match_lit >= MIN_MATCH) & (misfit <= _MAX_MISFIT * np.median(misfit))
     credible = bool(trusted[idx].mean() >= 0.5)
     point = _gradient_centroid(crops, keep, m, (u0, v0))
     return RefinedDrift(out, match, trusted, credible, (u0, v0, rw, rh), point)
@@ -210,7 +210,7 @@ def _retry_weak(crops, ref, match, misfit, basis, margin: int, size, keep, itera
     local minimum (match 0.65); its re-start matched 0.987 and lands within 0.06 px."""
     from calibration._drift_model import refine_with_model, reseed_with_model
 
-    weak = match < _MIN_MATCH
+    weak = match < MIN_MATCH
     weak[0] = False
     if not weak.any():
         return ref, match, misfit
@@ -223,7 +223,7 @@ def _retry_weak(crops, ref, match, misfit, basis, margin: int, size, keep, itera
     alt[moved] = cand[moved]
     ref2, _last, match2, misfit2 = refine_with_model(
         crops, alt, basis, margin=margin, size=size, iterations=iterations, mask=keep,
-        erode_px=_ERODE_PX, min_median_match=_MIN_MATCH)
+        erode_px=_ERODE_PX, min_median_match=MIN_MATCH)
     better = moved & (match2 > match + 0.005)
     ref, match, misfit = ref.copy(), match.copy(), misfit.copy()
     ref[better] = ref2[better]  # both relative to frame 1
@@ -280,7 +280,7 @@ def decide_refined(alignment: dict, refined: RefinedDrift, graph_used: np.ndarra
         med = float(np.nanmedian(refined.match))
         alignment.update(reason=alignment["reason"] + (
             f"; refinement under the calibrated lights not credible (median match "
-            f"{med:.2f} < {_MIN_MATCH:g}: the scene is not Lambertian enough), the rims' "
+            f"{med:.2f} < {MIN_MATCH:g}: the scene is not Lambertian enough), the rims' "
             f"check stands"))
         return before
     ref = refined.shifts_px

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from calibration.affine_use import affine_stage
-from calibration.drift_use import _MIN_MATCH, decide_refined, refine_with_lights
+from calibration.drift_use import MIN_MATCH, decide_refined, refine_with_lights
 from calibration.highlights import Highlight
 from calibration.lights import FusedLights, choose_light_model, fuse_directions
 from calibration.near import near_field
@@ -81,7 +81,7 @@ def _rims_where_unvouched(scan: StackScan, spheres: list[Sphere], shifts: np.nda
                           f_px: float | None, cones: dict) -> np.ndarray:
     """The frames no scene measurement vouches for, shifted as their spheres' rims moved
     (:func:`calibration.rim_drift.rims_for_untrusted`): with a credible refinement, the
-    frames that match their prediction poorly (NCC below ``_MIN_MATCH``; one untrusted for
+    frames that match their prediction poorly (NCC below ``MIN_MATCH``; one untrusted for
     its misfit alone still matches, and its rims can be worse: a 13.5° frame of four 15.7 px
     spheres, matched at 0.953 and 0.09 px off, read 1.62 px off on every rim); without one
     (a scene not Lambertian), the frames whose graph reading (more than 1 px) was left
@@ -89,7 +89,7 @@ def _rims_where_unvouched(scan: StackScan, spheres: list[Sphere], shifts: np.nda
     if refined.credible:
         if not alignment["applied"]:
             return shifts
-        check = ~refined.trusted & ~(refined.match >= _MIN_MATCH)  # NaN: no light, checked
+        check = ~refined.trusted & ~(refined.match >= MIN_MATCH)  # NaN: no light, checked
         start, what = None, "matching their prediction poorly"
     else:
         check = np.hypot(*(graph_raw - shifts).T) > 1.0
