@@ -264,8 +264,8 @@ def refit_registered(scan: StackScan, spheres: list[Sphere], shifts_px: np.ndarr
     without it (better shifts, spheres already close) the rim is refined from the current
     circle. A new fit replaces the old one only where its rim fits markedly better (RMS
     below ``gain`` × the old one) or is markedly steeper (:func:`_registered_better`): a
-    wrong drift must not move a good sphere. Returns the
-    spheres (same ids) and how many were replaced.
+    wrong drift must not move a good sphere. Returns the spheres (same ids) and how many
+    were replaced.
     """
     shifts_px = np.asarray(shifts_px, np.float64).reshape(-1, 2)
     view = registered_view(scan, shifts_px, with_reduced=False)
