@@ -20,6 +20,7 @@ used for.
 
 from __future__ import annotations
 
+import mmap
 import os
 import tempfile
 from collections.abc import Callable
@@ -120,6 +121,22 @@ def default_memory_budget_bytes() -> int:
     return int(min(avail // 2, _BUDGET_CAP_BYTES))
 
 
+def populated_empty(shape: tuple[int, ...], dtype) -> np.ndarray:
+    """``np.empty`` whose pages are mapped now, in one call (Linux ``MAP_POPULATE``), rather
+    than one page fault per 4 KiB on first write: filling the coin's 490 MB gray store took
+    0.90 s that way and 0.16 s populated. Small arrays, and systems without
+    ``MAP_POPULATE``, get ``np.empty``."""
+    need = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    flag = getattr(mmap, "MAP_POPULATE", None)
+    if flag is None or need < (64 << 20):
+        return np.empty(shape, dtype=dtype)
+    try:
+        buf = mmap.mmap(-1, need, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS | flag)
+    except (OSError, ValueError):
+        return np.empty(shape, dtype=dtype)
+    return np.frombuffer(buf, dtype=dtype).reshape(shape)
+
+
 def gray_store(shape: tuple[int, int, int], dtype, *,
                budget_bytes: int | None = None) -> np.ndarray:
     """An (N, H, W) array for the full-resolution gray: in memory when it fits
@@ -128,7 +145,7 @@ def gray_store(shape: tuple[int, int, int], dtype, *,
     need = int(np.prod(shape)) * np.dtype(dtype).itemsize
     budget = default_memory_budget_bytes() if budget_bytes is None else budget_bytes
     if need <= budget:
-        return np.empty(shape, dtype=dtype)
+        return populated_empty(shape, dtype)
     fh = tempfile.TemporaryFile(prefix="rtiacq-gray-")
     try:
         if hasattr(os, "posix_fallocate"):  # room reserved now: a full disk later would
@@ -178,7 +195,7 @@ def scan_frames(read_native: Callable[[int], np.ndarray], n_frames: int, *, enco
             scale = reduction_for(size, target_px=target_px)
             full_scale = 255.0 if g.dtype == np.uint8 else 65535.0
             gray = gray_store((n_frames, h, w), g.dtype, budget_bytes=memory_budget_bytes)
-            reduced = np.empty((n_frames, h // scale, w // scale), dtype=np.float32)
+            reduced = populated_empty((n_frames, h // scale, w // scale), np.float32)
         elif (g.shape[1], g.shape[0]) != size or g.dtype != gray.dtype:
             name = names[i] if names else f"frame {i + 1}"
             first = names[0] if names else "frame 1"

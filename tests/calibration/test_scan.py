@@ -99,3 +99,16 @@ def test_jpeg_stacks_are_scanned_from_their_luma(tmp_path):
             assert np.array_equal(scan.gray[1], read_gray(paths[1]))
         d = np.abs(scan.gray.astype(int) - via_rgb.gray)
         assert d.max() <= 1, d.max()
+
+
+def test_populated_store_is_a_writable_array():
+    """populated_empty maps big arrays' pages at once (MAP_POPULATE where Linux has it):
+    the result is an ordinary writable array of the shape and type asked, small or big."""
+    from calibration.scan import populated_empty
+
+    for shape, dtype in (((3, 4, 5), np.uint16), ((2, 4096, 8192), np.uint8)):
+        a = populated_empty(shape, dtype)
+        assert a.shape == shape and a.dtype == dtype and a.flags.writeable
+        a[-1, -1, -1] = 7
+        a[0] = 3
+        assert a[-1, -1, -1] == 7 and int(a[0].sum()) == 3 * a[0].size
