@@ -89,7 +89,7 @@ def _rims_where_unvouched(scan: StackScan, spheres: list[Sphere], shifts: np.nda
     if refined.credible:
         if not alignment["applied"]:
             return shifts
-        check = ~refined.trusted & ~(refined.match >= MIN_MATCH)  # NaN: no light, checked
+        check = ~(refined.match >= MIN_MATCH)  # NaN (no light) is checked too
         start, what = None, "matching their prediction poorly"
     else:
         check = np.hypot(*(graph_raw - shifts).T) > 1.0

@@ -154,14 +154,14 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
     c = np.array([center_px[0] - u0, center_px[1] - v0], dtype=np.float64)
     r = float(radius_px)
     best: CircleFit | None = None
-    steepness = 0.0
+    sil_strength = None  # |d/dρ| at the silhouette's edge points, last round that found any
     for search in (0.15, 0.05, 0.03):
         fits = []
         for k, (img, excl) in enumerate(zip(images, excludes, strict=True)):
             pts, strength = radial_edge_points(img, c, r, n_rays=n_rays, search=search,
                                                step_px=0.25, exclude=excl)
             if k == 1 and len(strength):
-                steepness = float(np.median(strength))
+                sil_strength = strength
             ok = len(pts) >= max(8, n_rays // 2)
             fits.append(fit_circle(pts, huber_px=0.5) if ok else None)
         if fits[0] is None and fits[1] is None:
@@ -173,6 +173,7 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
     if best is None:
         return Sphere(sphere_id, (float(center_px[0]), float(center_px[1])), float(radius_px),
                       kind, float("nan"), float("inf"), float("inf"), source, 0)
+    steepness = 0.0 if sil_strength is None else float(np.median(sil_strength))
     # a glossy sphere's rim against a brighter background is a Fresnel ramp, not a step
     rim = "edge"
     fresnel = fresnel_rim(images[chosen], c, r, exclude=excludes[chosen])

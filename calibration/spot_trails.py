@@ -1,7 +1,8 @@
 """Grouping highlight spots into trails: the spots one sphere leaves over the stack.
 
 Spots are (K, 3) ``u, v, frame`` in the reduced stack's pixels, sorted by frame, as
-:func:`calibration.sphere_detect.highlight_spots` gives them.
+:func:`calibration.sphere_detect.highlight_blobs` gives them (its first three columns; the
+largest 16 a frame, :func:`~calibration.sphere_detect.largest_spots`, for linked trails).
 
 Two ways, for two kinds of frame:
 

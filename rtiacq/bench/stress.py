@@ -133,7 +133,7 @@ def run_scene(seed: int, index: int, keep: Path | None, size_px=None) -> dict:
             row = score(res, truth)
         t_cal = time.perf_counter() - t0
     return {"scene": name, **row, "calibrate_s": round(t_cal, 2),
-            "ratio_to_render": round(t_cal / t_render, 3) if t_render == t_render else None,
+            "ratio_to_render": None if math.isnan(t_render) else round(t_cal / t_render, 3),
             "config": {k: v for k, v in asdict(cfg).items() if k in _DRAWN}}
 
 

@@ -102,8 +102,7 @@ def read_image(path: str | os.PathLike, *, space: str = "auto",
     if p.suffix.lower() not in RASTER_EXTENSIONS:
         raise InputError(f"not an image rtiacq reads (extension {p.suffix or 'none'}); use "
                          f"JPEG, PNG, TIFF or camera RAW", path=p)
-    data = _read_bytes(p)
-    pixels = _decode_raster(p, data)
+    pixels = _decode_raster(p, _read_checked(p))
     if pixels.dtype == np.uint8:
         encoding = "srgb"
     elif space != "auto":
@@ -113,18 +112,15 @@ def read_image(path: str | os.PathLike, *, space: str = "auto",
     return Decoded(pixels, encoding, str(p))
 
 
-def _read_bytes(p: Path) -> bytes:
+def _read_checked(p: Path) -> bytes:
+    """The file's bytes, or one InputError naming it: missing, unreadable, empty, or a
+    JPEG / PNG cut short."""
     try:
-        return p.read_bytes()
+        data = p.read_bytes()
     except FileNotFoundError:
         raise InputError("image file not found", path=p) from None
     except OSError as exc:
         raise InputError(f"cannot read image: {exc.strerror or exc}", path=p) from None
-
-
-def _decode_raster(p: Path, data: bytes) -> np.ndarray:
-    import cv2
-
     if not data:
         raise InputError("image file is empty", path=p)
     ext = p.suffix.lower()
@@ -132,6 +128,12 @@ def _decode_raster(p: Path, data: bytes) -> np.ndarray:
         _check_jpeg_complete(p, data)
     elif ext == ".png":
         _check_png_complete(p, data)
+    return data
+
+
+def _decode_raster(p: Path, data: bytes) -> np.ndarray:
+    import cv2
+
     img = _imdecode(p, data, cv2.IMREAD_UNCHANGED)
     if img.dtype not in (np.uint8, np.uint16):
         raise InputError(f"unsupported sample type {img.dtype}; use 8- or 16-bit integers",
@@ -181,11 +183,7 @@ def read_gray(path: str | os.PathLike) -> np.ndarray:
     p = Path(path)
     if p.suffix.lower() not in (".jpg", ".jpeg"):
         return cv2.cvtColor(read_image(p).pixels, cv2.COLOR_RGB2GRAY)
-    data = _read_bytes(p)
-    if not data:
-        raise InputError("image file is empty", path=p)
-    _check_jpeg_complete(p, data)
-    return _imdecode(p, data, cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION)
+    return _imdecode(p, _read_checked(p), cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION)
 
 
 def _check_jpeg_complete(p: Path, data: bytes) -> None:
