@@ -46,6 +46,10 @@ __all__ = ["AffineDrift", "affine_decision", "fit_similarity", "measure_affine"]
 _MAX_FIT_RMS_PX = 0.15  # local drifts that scatter more about their affine fit: no affine
 _MIN_SQUARES = 2  # a similarity needs two points; a frame with fewer keeps its translation
 _MIN_SPREAD = 0.1  # ... this fraction of the frame apart at least
+# unasked, the similarity is applied only when measured in this many squares: with four,
+# its four parameters fit the local drifts' light-dependent bias too (sweep scene 2_3, a
+# shifted plaster relief: a 0.09° roll, 1.06 px at the corners, at fit RMS 0.10 px)
+_MIN_SQUARES_AUTO = 5
 _FLOOR_PX = 0.02  # a local drift's error is never taken below this (px)
 
 
@@ -258,6 +262,9 @@ def affine_decision(aff: AffineDrift | None, *, threshold_px: float, asked: bool
                        "affine motion; translation kept")
     if asked:
         return True, said + "; --align affine asked"
+    if len(aff.points_px) < _MIN_SQUARES_AUTO:
+        return False, (said + f"; fewer than {_MIN_SQUARES_AUTO} squares cannot tell a "
+                       "similarity from the local drifts' own bias: translation kept")
     over = aff.excess_px > threshold_px + 2.0 * aff.excess_sigma_px
     need = max(2, int(np.ceil(0.1 * fitted.sum())))
     if over.sum() >= need:

@@ -32,7 +32,7 @@ from calibration.report import overlay_inputs
 from calibration.rim_drift import verify_shifts
 from calibration.scan import frame_source, gray_reader, scan_frames
 from calibration.second_pass import SMEAR_PX, SpherePass, second_pass
-from calibration.silhouette import sphere_cones
+from calibration.silhouette import sphere_cones, sphere_outlines
 from calibration.spheres import (
     Sphere,
     find_spheres,
@@ -233,6 +233,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         drift_job = pool.submit(_timed, drift_report, scan, opt)
     shifts = np.zeros((n, 2))
     graph_raw = None
+    cones: dict = {}  # rim cones by circle and silhouette (pinhole camera), fitted once
 
     # --- spheres (the camera model tells a rim from a mirrored horizon)
     f_px, lens_why = camera_focal_px(opt.focal_mm, opt.sensor_width_mm, paths,
@@ -265,7 +266,9 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         graph_raw = alignment.pop("_raw")
         steps.append(Step("measure_drift", True, alignment["reason"], t_drift))
         if alignment["applied"]:
-            shifts, rejected = verify_shifts(scan, spheres, shifts, opt.drift_threshold_px)
+            shifts, rejected = verify_shifts(
+                scan, spheres, shifts, opt.drift_threshold_px,
+                outlines_px=sphere_outlines(scan, spheres, f_px, cache=cones, n=180))
             if rejected:
                 alignment["reason"] += (f"; {rejected} shift(s) not confirmed by the "
                                         f"spheres' rims were not applied")
@@ -298,7 +301,6 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     # first pass at the graph's raw drifts when they exceed the dead band (good to ~1 px
     # where consistent: the lights from it only seed the refinement below)
     first = graph_raw if graph_raw is not None and alignment["applied"] else shifts
-    cones: dict = {}  # rim cones by circle and silhouette (pinhole camera), fitted once
     all_hl: list[list[Highlight]] = sphere_highlights(scan, spheres, first, opt, f_px,
                                                       cones=cones)
     t_hl = tick()

@@ -2,7 +2,7 @@
 frames the refinement under the calibrated lights could not trust.
 
 :func:`verify_shifts` keeps the graph's shifts (calibration.drift_use) only where the
-spheres' rims moved by them too; :func:`rims_for_untrusted` reads the shift of a frame that
+spheres' rims show that the frame moved; :func:`rims_for_untrusted` reads the shift of a frame that
 matches its Lambertian prediction poorly from the rims in that frame itself.
 """
 
@@ -12,58 +12,47 @@ import numpy as np
 
 from calibration.scan import StackScan
 from calibration.spheres import Sphere, crop_box
-from calibration.stack_stats import stack_median
 
 _TRUSTED_DRIFT_PX = 3.0  # shifts above this are used without the rim check
 
 
-def _grad(a: np.ndarray) -> np.ndarray:
-    import cv2
-
-    a = cv2.GaussianBlur(a.astype(np.float32), (0, 0), 1.5)
-    return np.hypot(cv2.Sobel(a, cv2.CV_32F, 1, 0), cv2.Sobel(a, cv2.CV_32F, 0, 1))
-
-
-def _sphere_shift(native: np.ndarray, ref_grad: np.ndarray, frame: int) -> np.ndarray:
-    """Shift (du, dv) of a sphere's rim in one frame against the stack median, by phase
-    correlation of gradient magnitudes of the crops (an independent check of the drift)."""
-    import cv2
-
-    win = cv2.createHanningWindow((ref_grad.shape[1], ref_grad.shape[0]), cv2.CV_32F)
-    (du, dv), _resp = cv2.phaseCorrelate(ref_grad, _grad(native[frame]), win)
-    return np.array([du, dv])
-
-
-def _rim_reference(scan: StackScan, sphere: Sphere) -> tuple[np.ndarray, np.ndarray]:
-    """A sphere's native crop of every frame and the gradient image of their median."""
-    native = scan.crop_stack(crop_box(sphere.center_px, sphere.radius_px, scan.size_px,
-                                      margin=1.3))
-    return native, _grad(stack_median(native))
+#: a rim read in one frame is ~0.1–0.5 px off where it lies (the lit side's edge; 40
+#: simulated scenes, median per scene), so a sphere is taken to have moved only past this
+_RIM_MOVED_PX = 0.5
+#: ... and the stack to drift only where that holds for at least half the frames checked:
+#: drifting simulated scenes confirm 70–100 % of them, stationary ones 0–44 %
+_MOVED_SHARE = 0.5
 
 
 def verify_shifts(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
-                   threshold_px: float) -> tuple[np.ndarray, int]:
-    """Keep a frame's shift only when it exceeds the threshold and the spheres moved by it
-    too (within 0.15 px + 10 %, and by more than the threshold themselves); shifts over
-    3 px are kept as measured; all others are set to zero (the dead band applies per
-    frame)."""
+                  threshold_px: float, outlines_px: list | None = None
+                  ) -> tuple[np.ndarray, int]:
+    """Keep a frame's shift only when it exceeds the threshold and the spheres' rims in that
+    frame (:func:`_rim_shift`, searched around the shift; ``outlines_px`` each sphere's
+    pinhole outline or None) put them more than the threshold, and more than 0.5 px,
+    from where they were fitted, and that holds for at least half the frames checked;
+    shifts over 3 px are kept as measured; all others are set to zero (the dead band
+    applies per frame). The rims only say that the frame moved; by
+    how much is the graph's measurement, the better reading (40 simulated scenes: rims
+    0.1–1.5 px off, median per scene, the graph 0.1–0.6 px where it is consistent)."""
     out = shifts.copy()
-    rejected = 0
     mag = np.hypot(shifts[:, 0], shifts[:, 1])
     out[mag <= threshold_px] = 0.0
     # a drift this large cannot be the light-dependent bias of the scene measurement (≤ 1.4
-    # px measured on the simulated relief); the rim check against the stack median would
-    # fail anyway (the median of a drifting stack is smeared), so it is trusted as measured
+    # px measured on the simulated relief): it is trusted as measured
     check = np.nonzero((mag > threshold_px) & (mag <= _TRUSTED_DRIFT_PX))[0]
-    # the rims' references (stack medians) are only needed when some frame is checked
-    crops = [_rim_reference(scan, s) for s in spheres] if check.size else []
-    for i in check:
-        seen = np.median([_sphere_shift(nat, ref, int(i)) for nat, ref in crops], axis=0)
-        if (np.hypot(*(seen - shifts[i])) > 0.15 + 0.1 * mag[i]
-                or np.hypot(*seen) <= threshold_px):
-            out[i] = 0.0
-            rejected += 1
-    return out, rejected
+    outlines = [None] * len(spheres) if outlines_px is None else outlines_px
+    moved_px = max(threshold_px, _RIM_MOVED_PX)
+    moved = np.zeros(len(check), bool)
+    for j, i in enumerate(check):
+        seen = [_rim_shift(scan, s, int(i), shifts[i], o) for s, o in zip(spheres, outlines,
+                                                                           strict=True)]
+        seen = [x for x in seen if x is not None]
+        moved[j] = bool(seen) and np.hypot(*np.median(seen, axis=0)) > moved_px
+    if moved.sum() < _MOVED_SHARE * len(check):
+        moved[:] = False  # stray readings on a stack that does not drift
+    out[check[~moved]] = 0.0
+    return out, int((~moved).sum())
 
 
 def _rim_shift(scan: StackScan, sphere: Sphere, frame: int, start_px: np.ndarray,

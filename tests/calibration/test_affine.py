@@ -34,9 +34,10 @@ def test_inverse_maps_back():
     assert np.allclose(q @ back[:, :2].T + back[:, 2], p, atol=1e-9)
 
 
-def _drift(excess: float, sigma: float, rms: float, n: int = 20) -> AffineDrift:
+def _drift(excess: float, sigma: float, rms: float, n: int = 20,
+           squares: int = 5) -> AffineDrift:
     fwd = np.tile(np.array([[1.0, 0, 0], [0, 1.0, 0]]), (n, 1, 1))
-    return AffineDrift(np.zeros((5, 2)), np.zeros((n, 5, 2)), fwd,
+    return AffineDrift(np.zeros((squares, 2)), np.zeros((n, squares, 2)), fwd,
                        np.r_[np.nan, np.full(n - 1, rms)], np.r_[0.0, np.full(n - 1, excess)],
                        np.r_[np.inf, np.full(n - 1, sigma)])
 
@@ -52,6 +53,15 @@ def test_decision(excess, sigma, rms, asked, applied):
     got, why = affine_decision(_drift(excess, sigma, rms), threshold_px=0.25, asked=asked)
     assert got == applied, why
     assert affine_decision(None, threshold_px=0.25, asked=True)[0] is False
+
+
+def test_four_squares_do_not_decide_alone():
+    """Measured in four squares only, a similarity well beyond the dead band is not applied
+    unasked (its four parameters fit the squares' own bias too), but is when asked."""
+    four = _drift(1.0, 0.05, 0.03, squares=4)
+    got, why = affine_decision(four, threshold_px=0.25, asked=False)
+    assert not got and "fewer than 5 squares" in why
+    assert affine_decision(four, threshold_px=0.25, asked=True)[0]
 
 
 # ------------------------------------------------------------- a stack whose camera rolled

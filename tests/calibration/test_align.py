@@ -213,7 +213,7 @@ def _calibration_decision(drift_px):
 
 def test_calibration_path_stationary_stack_not_registered():
     """Without lights the scene measurement of the stationary stone reads up to ~1 px; the
-    rim check against the stack median rejects all of it: nothing is registered."""
+    rims' check rejects all of it: nothing is registered."""
     _sc, used = _calibration_decision(0)
     assert not np.any(used)
 

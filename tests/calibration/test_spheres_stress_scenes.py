@@ -73,3 +73,27 @@ def test_drifting_spheres_refitted_where_the_registered_rim_is_steeper(tmp_path_
           f"{res.model.chosen}")
     assert res.model.chosen == "directional"
     assert err.mean() <= 0.5 and err.max() <= 1.0
+
+
+def test_drift_confirmed_by_rims_that_read_it(tmp_path_factory):
+    """Stress scene 2_30: three 45 px black spheres at the corners of a ceramic relief, 35 mm
+    lens, near lights, drifting up to 3.1 px. The scene is not Lambertian enough for the
+    refinement under the lights, so the rims' check decides which of the graph's shifts
+    apply. It read them by phase correlation of the spheres' crops, which the cast shadows
+    and highlights threw 15–30 px off: 35 good shifts were rejected, and the frames used
+    were 1.54 px off (median; lights 8.7° / 93.6° mean / max per sphere). Read from each
+    sphere's rim edges, the rims confirm 40 of 40 checked frames: measured 0.16 px median
+    off."""
+    folder = scene(tmp_path_factory, size_px=(640, 640), lights="49", spheres=3,
+                   sphere_diameter_px=45.0, material="ceramic", near_radius=4.12,
+                   vignetting=True, drift_px=3.12, focal_mm=35.0, led_spread_pct=10.0,
+                   ambient=0.02, mm_per_px=0.1261, relief_mm=2.1, seed=30)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    al = res.alignment
+    assert al["applied"], al["reason"]
+    drift = np.asarray(t["drift_px"], np.float64)
+    used = -np.asarray(al["warps"], np.float64)[:, :, 2]
+    err = np.hypot(*(used - (drift - drift[0])).T)
+    print(f"2_30 drift used: median {np.median(err):.3f} px, max {err.max():.3f} px")
+    assert np.median(err) <= 0.3
