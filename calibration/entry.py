@@ -307,7 +307,8 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
 
     # --- per-sphere directions
     dirs, unc, normals = sphere_directions(spheres, all_hl, first, n, f_px, scan.size_px,
-                                           cones=sphere_cones(scan, spheres, f_px, cache=cones))
+                                           cones=sphere_cones(scan, spheres, f_px, cache=cones,
+                                                              shifts_px=first))
     rejected = []
     if not opt.spheres and len(spheres) > 1:
         spheres, all_hl, (dirs, unc, normals), rejected = drop_rejected(

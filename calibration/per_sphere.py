@@ -46,7 +46,7 @@ def sphere_highlights(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray
     axis the rim is an ellipse reaching past the circle."""
     shifts = np.asarray(shifts, np.float64)
     per = shifts if shifts.ndim == 3 else [shifts] * len(spheres)
-    outlines = sphere_outlines(scan, spheres, f_px, cache=cones, n=180)
+    outlines = sphere_outlines(scan, spheres, f_px, cache=cones, n=180, shifts_px=shifts)
     return [find_highlights(scan, s, offsets_px=offs if np.any(offs) else None,
                             max_tilt_deg=search_tilt_deg(s, opt.max_tilt_deg, f_px,
                                                          scan.size_px),

@@ -70,7 +70,8 @@ def directions_pass(scan: StackScan, spheres: list[Sphere], highlights, shifts_p
     n = scan.n_frames
     dirs, unc, normals = sphere_directions(spheres, highlights, shifts_px, n, f_px,
                                            scan.size_px, warps=warps,
-                                           cones=sphere_cones(scan, spheres, f_px, cache=cones))
+                                           cones=sphere_cones(scan, spheres, f_px, cache=cones,
+                                                              shifts_px=shifts_px))
     fused = fuse_directions(dirs, unc, sphere_ids=[s.id for s in spheres],
                             usable=np.isfinite(dirs[..., 0]))
     return SpherePass(spheres, highlights, dirs, unc, normals, fused, shifts_px)
@@ -98,7 +99,8 @@ def _rims_where_unvouched(scan: StackScan, spheres: list[Sphere], shifts: np.nda
         return shifts
     out, replaced = rims_for_untrusted(
         scan, spheres, shifts, check, start,
-        outlines_px=sphere_outlines(scan, spheres, f_px, cache=cones, n=180))
+        outlines_px=sphere_outlines(scan, spheres, f_px, cache=cones, n=180,
+                                    shifts_px=shifts))
     if replaced.size:
         measured = np.array(alignment["measured_drift_px"], np.float64)
         measured[replaced] = out[replaced]

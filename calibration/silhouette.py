@@ -153,29 +153,47 @@ def sphere_cone(scan: StackScan, sphere: Sphere, f_px: float, *,
     return prefer_silhouette(*cones)  # as the circle fit chooses
 
 
+def _registered(scan: StackScan, shifts_px) -> StackScan:
+    """``scan`` seen registered to frame 1 by ``shifts_px`` (N, 2), or itself without any."""
+    if shifts_px is None or not np.any(shifts_px):
+        return scan
+    from calibration.scan import registered_view
+
+    return registered_view(scan, shifts_px, with_reduced=False)
+
+
 def sphere_cones(scan: StackScan, spheres: list[Sphere], f_px: float | None, *,
-                 cache: dict | None = None):
+                 cache: dict | None = None, shifts_px: np.ndarray | None = None):
     """Each sphere's rim cone when the camera is a pinhole; None for the orthographic
-    camera (and in the list for a sphere whose rim cannot be fitted). ``cache`` keeps the
-    cones by circle and silhouette, so that a sphere that did not move is not fitted
-    again."""
+    camera (and in the list for a sphere whose rim cannot be fitted). ``shifts_px``: the
+    drift in use, (N, 2), or each sphere's own, (S, N, 2); the rims are read on the stack
+    registered by it, since a drifting stack's statistics smear them (sweep scene 2_30,
+    45 px spheres drifting 3 px under a 35 mm lens: half-angles 5 % large, lights 2.8–5.3°
+    off; registered, 0.5–0.8°). ``cache`` keeps the cones by circle, silhouette and shifts,
+    so that a sphere that did not move is not fitted again."""
     if f_px is None:
         return None
     cache = {} if cache is None else cache
-    keys = [(tuple(s.center_px), float(s.radius_px), s.rim, s.silhouette_quantile)
-            for s in spheres]  # what the cone is read from
-    for s, key in zip(spheres, keys, strict=True):
+    per = [None] * len(spheres) if shifts_px is None else (
+        list(shifts_px) if np.ndim(shifts_px) == 3 else [shifts_px] * len(spheres))
+    out = []
+    for s, sh in zip(spheres, per, strict=True):
+        sh = None if sh is None or not np.any(sh) else np.asarray(sh, np.float64)
+        key = (tuple(s.center_px), float(s.radius_px), s.rim, s.silhouette_quantile,
+               None if sh is None else np.round(sh, 4).tobytes())  # what the cone is read from
         if key not in cache:
-            cache[key] = sphere_cone(scan, s, f_px)
-    return [cache[key] for key in keys]
+            cache[key] = sphere_cone(_registered(scan, sh), s, f_px)
+        out.append(cache[key])
+    return out
 
 
 def sphere_outlines(scan: StackScan, spheres: list[Sphere], f_px: float | None, *,
-                    cache: dict | None = None, n: int = 360) -> list[np.ndarray | None]:
+                    cache: dict | None = None, n: int = 360,
+                    shifts_px: np.ndarray | None = None) -> list[np.ndarray | None]:
     """Each sphere's rim as :func:`cone_outline_px` (``n`` angles) of its cone
-    (:func:`sphere_cones`, ``cache`` its cache); None for every sphere with the orthographic
-    camera, and for one whose cone cannot be fitted."""
-    cones = sphere_cones(scan, spheres, f_px, cache=cache)
+    (:func:`sphere_cones`, ``cache`` its cache, ``shifts_px`` the drift in use); None for
+    every sphere with the orthographic camera, and for one whose cone cannot be fitted."""
+    cones = sphere_cones(scan, spheres, f_px, cache=cache, shifts_px=shifts_px)
     if cones is None:
         return [None] * len(spheres)
     return [None if cone is None else cone_outline_px(cone, s, scan.size_px, f_px, n=n)

@@ -4,7 +4,7 @@ once failed, each with its figures before and after the change that fixed it."""
 from __future__ import annotations
 
 import numpy as np
-from _scenes import light_error_deg, scene, true_sphere, truth
+from _scenes import angle_deg, light_error_deg, scene, true_directions, true_sphere, truth
 
 from calibration.entry import CalibrationOptions, calibrate
 
@@ -97,3 +97,22 @@ def test_drift_confirmed_by_rims_that_read_it(tmp_path_factory):
     err = np.hypot(*(used - (drift - drift[0])).T)
     print(f"2_30 drift used: median {np.median(err):.3f} px, max {err.max():.3f} px")
     assert np.median(err) <= 0.3
+
+
+def test_pinhole_cone_read_on_the_registered_stack(tmp_path_factory):
+    """Stress scene 2_8: one 35 px black sphere 11 px from a corner of the frame, 35 mm lens
+    (31° off axis), drifting up to 5.5 px. Its highlights were right (0.04 px median), but
+    its rim cone was fitted on the unregistered stack, whose smeared rim put the cone's axis
+    1.6 px off: lights 9.26° / 12.9° mean / max at ≥ 10° elevation. Read on the stack
+    registered by the drift in use: measured 0.83° / 1.76°."""
+    folder = scene(tmp_path_factory, size_px=(800, 600), lights="49", spheres=1,
+                   sphere_diameter_px=35.0, material="plaster", drift_px=5.49, focal_mm=35.0,
+                   led_spread_pct=10.0, ambient=0.02, mm_per_px=0.065, relief_mm=1.14,
+                   sphere_reflections=True, seed=8)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    assert len(res.spheres) == 1
+    true = true_directions(t)
+    err = angle_deg(res.lights.directions, true)[np.degrees(np.arcsin(true[:, 2])) >= 10.0]
+    print(f"2_8 corner sphere, 35 mm: lights mean {err.mean():.3f}° max {err.max():.3f}°")
+    assert err.mean() <= 1.5 and err.max() <= 3.0
