@@ -3,8 +3,8 @@
 :func:`drift_report` measures the scene's drift without lights (the graph of pairwise
 matches, biased by up to ~1.5 px on an untextured relief, several px on a frame the graph
 calls inconsistent). :func:`calibration.rim_drift.verify_shifts` keeps its shifts only
-when the spheres' rims show that the frame moved (or when over 3 px). Once the highlights give
-calibrated lights, the entry point calls :func:`refine_with_lights` whenever the graph
+when the spheres' rims show that the frame moved (or when over 3 px). Once the highlights
+give calibrated lights, the entry point calls :func:`refine_with_lights` whenever the graph
 read more than the dead band: every frame is matched to its leave-one-out Lambertian
 prediction under those lights (``calibration._drift_model``) in a working square that
 avoids the spheres (what remains of them is masked out), after re-seeding far-off frames

@@ -233,7 +233,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         drift_job = pool.submit(_timed, drift_report, scan, opt)
     shifts = np.zeros((n, 2))
     graph_raw = None
-    cones: dict = {}  # rim cones by circle and silhouette (pinhole camera), fitted once
+    cones: dict = {}  # rim cones (pinhole camera) by circle, silhouette and shifts
 
     # --- spheres (the camera model tells a rim from a mirrored horizon)
     f_px, lens_why = camera_focal_px(opt.focal_mm, opt.sensor_width_mm, paths,

@@ -2,8 +2,8 @@
 frames the refinement under the calibrated lights could not trust.
 
 :func:`verify_shifts` keeps the graph's shifts (calibration.drift_use) only where the
-spheres' rims show that the frame moved; :func:`rims_for_untrusted` reads the shift of a frame that
-matches its Lambertian prediction poorly from the rims in that frame itself.
+spheres' rims show that the frame moved; :func:`rims_for_untrusted` reads the shift of a
+frame that matches its Lambertian prediction poorly from the rims in that frame itself.
 """
 
 from __future__ import annotations
@@ -29,12 +29,13 @@ def verify_shifts(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
                   ) -> tuple[np.ndarray, int]:
     """Keep a frame's shift only when it exceeds the threshold and the spheres' rims in that
     frame (:func:`_rim_shift`, searched around the shift; ``outlines_px`` each sphere's
-    pinhole outline or None) put them more than the threshold, and more than 0.5 px,
-    from where they were fitted, and that holds for at least half the frames checked;
-    shifts over 3 px are kept as measured; all others are set to zero (the dead band
-    applies per frame). The rims only say that the frame moved; by
-    how much is the graph's measurement, the better reading (40 simulated scenes: rims
-    0.1–1.5 px off, median per scene, the graph 0.1–0.6 px where it is consistent)."""
+    pinhole outline or None) put them more than the threshold, and more than 0.5 px, from
+    where they were fitted, and that holds for at least half the frames checked; shifts
+    over 3 px are kept as measured; all others are set to zero (the dead band applies per
+    frame). Returns the shifts and how many were set to zero for the rims. The rims only
+    say that the frame moved; by how much is the graph's measurement, the better reading
+    (40 simulated scenes: rims 0.01–1.5 px off, median per scene; the graph 0.1–0.6 px
+    where it is consistent)."""
     out = shifts.copy()
     mag = np.hypot(shifts[:, 0], shifts[:, 1])
     out[mag <= threshold_px] = 0.0

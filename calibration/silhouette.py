@@ -17,7 +17,7 @@ from scipy.optimize import least_squares
 from calibration.circle import radial_edge_points
 from calibration.reflection import pixel_rays
 from calibration.rim_profile import fresnel_edge_points, rim_model
-from calibration.scan import StackScan
+from calibration.scan import StackScan, registered_view
 from calibration.spheres import Sphere, crop_box, prefer_silhouette, rim_images
 from rtiacq.core.geometry import image_centre_px
 
@@ -153,15 +153,6 @@ def sphere_cone(scan: StackScan, sphere: Sphere, f_px: float, *,
     return prefer_silhouette(*cones)  # as the circle fit chooses
 
 
-def _registered(scan: StackScan, shifts_px) -> StackScan:
-    """``scan`` seen registered to frame 1 by ``shifts_px`` (N, 2), or itself without any."""
-    if shifts_px is None or not np.any(shifts_px):
-        return scan
-    from calibration.scan import registered_view
-
-    return registered_view(scan, shifts_px, with_reduced=False)
-
-
 def sphere_cones(scan: StackScan, spheres: list[Sphere], f_px: float | None, *,
                  cache: dict | None = None, shifts_px: np.ndarray | None = None):
     """Each sphere's rim cone when the camera is a pinhole; None for the orthographic
@@ -182,7 +173,8 @@ def sphere_cones(scan: StackScan, spheres: list[Sphere], f_px: float | None, *,
         key = (tuple(s.center_px), float(s.radius_px), s.rim, s.silhouette_quantile,
                None if sh is None else np.round(sh, 4).tobytes())  # what the cone is read from
         if key not in cache:
-            cache[key] = sphere_cone(_registered(scan, sh), s, f_px)
+            seen = scan if sh is None else registered_view(scan, sh, with_reduced=False)
+            cache[key] = sphere_cone(seen, s, f_px)
         out.append(cache[key])
     return out
 
