@@ -42,14 +42,11 @@ def verify_shifts(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
     # a drift this large cannot be the light-dependent bias of the scene measurement (≤ 1.4
     # px measured on the simulated relief): it is trusted as measured
     check = np.nonzero((mag > threshold_px) & (mag <= _TRUSTED_DRIFT_PX))[0]
-    outlines = [None] * len(spheres) if outlines_px is None else outlines_px
     moved_px = max(threshold_px, _RIM_MOVED_PX)
     moved = np.zeros(len(check), bool)
     for j, i in enumerate(check):
-        seen = [_rim_shift(scan, s, int(i), shifts[i], o) for s, o in zip(spheres, outlines,
-                                                                           strict=True)]
-        seen = [x for x in seen if x is not None]
-        moved[j] = bool(seen) and np.hypot(*np.median(seen, axis=0)) > moved_px
+        seen = _rims_seen(scan, spheres, int(i), shifts[i], outlines_px)
+        moved[j] = len(seen) > 0 and np.hypot(*np.median(seen, axis=0)) > moved_px
     if moved.sum() < _MOVED_SHARE * len(check):
         moved[:] = False  # stray readings on a stack that does not drift
     out[check[~moved]] = 0.0
@@ -89,6 +86,17 @@ def _rim_shift(scan: StackScan, sphere: Sphere, frame: int, start_px: np.ndarray
     return start_px + delta
 
 
+def _rims_seen(scan: StackScan, spheres: list[Sphere], frame: int, start_px: np.ndarray,
+               outlines_px: list | None) -> np.ndarray:
+    """(k, 2) where each sphere whose rim could be read sits in ``frame``
+    (:func:`_rim_shift` around ``start_px``; ``outlines_px`` each sphere's pinhole outline,
+    or None for circles)."""
+    outlines = [None] * len(spheres) if outlines_px is None else outlines_px
+    seen = [_rim_shift(scan, s, frame, start_px, o)
+            for s, o in zip(spheres, outlines, strict=True)]
+    return np.array([x for x in seen if x is not None]).reshape(-1, 2)
+
+
 def rims_for_untrusted(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
                        check: np.ndarray, start_px: np.ndarray | None = None, *,
                        outlines_px: list | None = None, agree: float = 0.3,
@@ -112,13 +120,10 @@ def rims_for_untrusted(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
     if len(spheres) < 2 or frames.size == 0:
         return shifts, np.zeros(0, int)
     start = shifts if start_px is None else start_px
-    outlines = [None] * len(spheres) if outlines_px is None else outlines_px
     out = shifts.copy()
     replaced = []
     for i in frames:
-        seen = [_rim_shift(scan, s, int(i), start[i], outlines[k])
-                for k, s in enumerate(spheres)]
-        seen = np.array([x for x in seen if x is not None])
+        seen = _rims_seen(scan, spheres, int(i), start[i], outlines_px)
         if len(seen) < 2:
             continue
         centre = np.median(seen, axis=0)

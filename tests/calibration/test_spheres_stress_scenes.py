@@ -83,7 +83,7 @@ def test_drift_confirmed_by_rims_that_read_it(tmp_path_factory):
     and highlights threw 15–30 px off: 35 good shifts were rejected, and the frames used
     were 1.54 px off (median; lights 8.7° / 93.6° mean / max per sphere). Read from each
     sphere's rim edges, the rims confirm 40 of 40 checked frames: measured 0.16 px median
-    off."""
+    off, and 0.13 px once the rim cones are read on the registered stack."""
     folder = scene(tmp_path_factory, size_px=(640, 640), lights="49", spheres=3,
                    sphere_diameter_px=45.0, material="ceramic", near_radius=4.12,
                    vignetting=True, drift_px=3.12, focal_mm=35.0, led_spread_pct=10.0,
