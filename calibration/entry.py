@@ -306,6 +306,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     t_hl = tick()
 
     # --- per-sphere directions
+    rims_px = first  # where the rim cones are read
     dirs, unc, normals = sphere_directions(spheres, all_hl, first, n, f_px, scan.size_px,
                                            cones=sphere_cones(scan, spheres, f_px, cache=cones,
                                                               shifts_px=first))
@@ -339,7 +340,8 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
                              record=record)
         spheres, all_hl, fused = placed.spheres, placed.highlights, placed.fused
         dirs, unc, normals = placed.directions, placed.uncertainty_deg, placed.normals
-    overlays = overlay_inputs(scan, spheres, f_px, cones)
+        rims_px = placed.rims_px
+    overlays = overlay_inputs(scan, spheres, f_px, cones, shifts_px=rims_px)
 
     # --- flags, model
     flags: list[list[str]] = [[] for _ in range(n)]

@@ -25,13 +25,15 @@ def _colour(unc_deg: float) -> tuple[int, int, int]:
     return (int(255 * min(1, 2 * t)), int(255 * min(1, 2 * (1 - t))), 0)
 
 
-def overlay_inputs(scan, spheres, f_px: float | None, cones: dict) -> dict:
+def overlay_inputs(scan, spheres, f_px: float | None, cones: dict, *,
+                   shifts_px: np.ndarray | None = None) -> dict:
     """{sphere id: (the stack's max over its crop, the crop's origin (u0, v0), the rim used
-    as (K, 2) points or None for the circle)}: with a pinhole camera the rim is the cone's
-    outline (``cones``: the cache of :func:`calibration.silhouette.sphere_cones`)."""
+    as (K, 2) points or None for the circle)}: with a pinhole camera the rim is the outline
+    of the cone the directions used (``cones``: the cache of
+    :func:`calibration.silhouette.sphere_cones`, ``shifts_px`` the drift it was read at)."""
     out = {}
-    for s, rr in zip(spheres, sphere_outlines(scan, spheres, f_px, cache=cones, n=360),
-                     strict=True):
+    for s, rr in zip(spheres, sphere_outlines(scan, spheres, f_px, cache=cones, n=360,
+                                              shifts_px=shifts_px), strict=True):
         outline = None
         if rr is not None:
             ang = np.linspace(0.0, 2 * np.pi, len(rr), endpoint=False)

@@ -52,7 +52,8 @@ _CONSISTENT_GRAPH = 2.0 / 3.0
 class SpherePass:
     """The spheres, their highlights and directions at one placement of the frames;
     ``shifts_px`` (N, 2): the drift the highlights were searched at (a similarity per frame
-    maps them instead when the second pass registers one)."""
+    maps them instead when the second pass registers one); ``rims_px``: the drift the rim
+    cones were read at, ``shifts_px`` or each sphere's own (S, N, 2) after a similarity."""
 
     spheres: list[Sphere]
     highlights: list[list[Highlight]]
@@ -61,20 +62,23 @@ class SpherePass:
     normals: np.ndarray
     fused: FusedLights
     shifts_px: np.ndarray
+    rims_px: np.ndarray | None = None
 
 
 def directions_pass(scan: StackScan, spheres: list[Sphere], highlights, shifts_px, f_px,
-                    cones: dict, *, warps=None) -> SpherePass:
+                    cones: dict, *, warps=None, offsets_px=None) -> SpherePass:
     """Per-sphere directions of ``highlights`` mapped by ``shifts_px`` (or ``warps``) and
-    their fusion."""
+    their fusion. ``offsets_px`` (S, N, 2): where the affine maps put each sphere, which
+    is where its rim cone is read (the translation otherwise)."""
     n = scan.n_frames
+    seen = shifts_px if offsets_px is None else offsets_px
     dirs, unc, normals = sphere_directions(spheres, highlights, shifts_px, n, f_px,
                                            scan.size_px, warps=warps,
                                            cones=sphere_cones(scan, spheres, f_px, cache=cones,
-                                                              shifts_px=shifts_px))
+                                                              shifts_px=seen))
     fused = fuse_directions(dirs, unc, sphere_ids=[s.id for s in spheres],
                             usable=np.isfinite(dirs[..., 0]))
-    return SpherePass(spheres, highlights, dirs, unc, normals, fused, shifts_px)
+    return SpherePass(spheres, highlights, dirs, unc, normals, fused, shifts_px, seen)
 
 
 def _rims_where_unvouched(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
@@ -202,7 +206,8 @@ def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
     if moved is not None:  # each sphere searched where the roll/zoom put it
         spheres, offsets, warps = moved
         highlights = sphere_highlights(scan, spheres, offsets, opt, f_px, cones=cones)
-        out = directions_pass(scan, spheres, highlights, shifts, f_px, cones, warps=warps)
+        out = directions_pass(scan, spheres, highlights, shifts, f_px, cones, warps=warps,
+                              offsets_px=offsets)
     if "affine" in alignment:
         record("affine", moved is not None, alignment["affine"])
     if refined.credible and not alignment["applied"] and not opt.spheres:

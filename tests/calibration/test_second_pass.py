@@ -6,6 +6,7 @@ import numpy as np
 
 from calibration import second_pass
 from calibration.drift_use import RefinedDrift
+from calibration.highlights import Highlight
 from calibration.spheres import Sphere
 
 
@@ -32,3 +33,32 @@ def test_rims_read_only_frames_that_match_their_prediction_poorly(monkeypatch):
     second_pass._rims_where_unvouched(None, spheres, np.zeros((n, 2)), refined,
                                       np.zeros((n, 2)), alignment, None, {})
     assert seen["check"].tolist() == [False, False, False, True, True]
+
+
+def test_the_rim_cones_are_read_where_the_affine_maps_put_each_sphere(monkeypatch):
+    """After the affine check each sphere's highlights are searched at its own offsets
+    (S, N, 2); its rim cone must be read on the stack registered by those same offsets,
+    not by the translation (which leaves a rolled sphere's rim smeared)."""
+    seen = {}
+
+    def fake_cones(scan, spheres, f_px, *, cache=None, shifts_px=None):
+        seen["shifts_px"] = np.asarray(shifts_px).copy()
+        return [None] * len(spheres)
+
+    monkeypatch.setattr(second_pass, "sphere_cones", fake_cones)
+
+    class _Scan:
+        n_frames = 3
+        size_px = (200, 100)
+
+    spheres = [Sphere(1, (50.0, 50.0), 20.0), Sphere(2, (150.0, 50.0), 20.0)]
+    shifts = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    offsets = np.stack([shifts + [0.0, -0.4], shifts + [0.0, 0.4]])
+    warps = np.tile(np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), (3, 1, 1))
+    empty = [[Highlight(s.id, i, None, False, True, np.inf, 0.0, 0.0) for i in range(3)]
+             for s in spheres]
+    second_pass.directions_pass(_Scan(), spheres, empty, shifts, 1000.0, {}, warps=warps,
+                                offsets_px=offsets)
+    np.testing.assert_array_equal(seen["shifts_px"], offsets)
+    second_pass.directions_pass(_Scan(), spheres, empty, shifts, 1000.0, {})
+    np.testing.assert_array_equal(seen["shifts_px"], shifts)
