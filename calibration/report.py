@@ -12,7 +12,7 @@ import numpy as np
 
 from calibration.silhouette import sphere_outlines
 from calibration.spheres import crop_box
-from rtiacq.core.imageio import write_image
+from rtiacq.core.imagewrite import write_image
 
 _SUB = 16  # fixed-point shift for sub-pixel drawing
 

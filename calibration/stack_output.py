@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rtiacq.core.imageio import write_image
+from rtiacq.core.imagewrite import write_image
 from rtiacq.core.lightfield import LightField
 from rtiacq.core.stack_corrections import FrameCorrections
 

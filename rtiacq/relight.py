@@ -74,7 +74,7 @@ def relight_to_folder(model: Model, names: Sequence[str], directions: np.ndarray
     The written image paths (in their final place).
     """
     from rtiacq.core.atomic import atomic_dir
-    from rtiacq.core.imageio import write_image
+    from rtiacq.core.imagewrite import write_image
     from rtiacq.core.lp import write_lp
 
     if fmt not in FORMATS:

@@ -10,7 +10,7 @@ import pytest
 from rtiacq.core.colour import linear_to_srgb
 from rtiacq.core.dome import synthrti_ring_directions
 from rtiacq.core.errors import FitError, InputError
-from rtiacq.core.imageio import write_image
+from rtiacq.core.imagewrite import write_image
 from rtiacq.core.lp import write_lp
 from rtiacq.pipeline import build, exportable, fit_folder, parse_memory_mb, plan
 

@@ -33,7 +33,7 @@ def make_frames(folder: Path, width: int, height: int, *, n: int = 49, seed: int
     """Write ``n`` synthetic frames (W×H JPEG) and ``lights.lp`` into ``folder``."""
     from rtiacq.core.colour import linear_to_srgb
     from rtiacq.core.dome import even_directions, synthrti_ring_directions
-    from rtiacq.core.imageio import write_image
+    from rtiacq.core.imagewrite import write_image
     from rtiacq.core.lp import write_lp
 
     folder.mkdir(parents=True, exist_ok=True)

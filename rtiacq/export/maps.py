@@ -14,7 +14,8 @@ import numpy as np
 from rtiacq.core.colour import linear_to_srgb
 from rtiacq.core.errors import ExportError, FormatError
 from rtiacq.core.geometry import normalize
-from rtiacq.core.imageio import read_image, write_image
+from rtiacq.core.imageio import read_image
+from rtiacq.core.imagewrite import write_image
 from rtiacq.fit.base import Model
 
 

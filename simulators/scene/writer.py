@@ -12,7 +12,7 @@ import numpy as np
 from rtiacq.core.atomic import atomic_dir
 from rtiacq.core.colour import linear_to_srgb
 from rtiacq.core.imagefacts import lens_exif
-from rtiacq.core.imageio import write_image
+from rtiacq.core.imagewrite import write_image
 from rtiacq.core.jsonio import write_json
 from rtiacq.core.lightfield import write_lightfield
 from rtiacq.core.lp import write_lp

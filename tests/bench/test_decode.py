@@ -3,7 +3,7 @@ import json
 import numpy as np
 
 from rtiacq.bench.decode import decode_seconds, main
-from rtiacq.core.imageio import write_image
+from rtiacq.core.imagewrite import write_image
 
 
 def test_decode_bench_runs(tmp_path, capsys):

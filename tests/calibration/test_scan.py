@@ -81,7 +81,8 @@ def test_jpeg_stacks_are_scanned_from_their_luma(tmp_path):
     keep the RGB reader, whose gray scan_frames takes itself: both scans agree within one
     code value where nothing clips."""
     from calibration.scan import frame_source, gray_reader
-    from rtiacq.core.imageio import read_gray, write_image
+    from rtiacq.core.imageio import read_gray
+    from rtiacq.core.imagewrite import write_image
 
     frames = [np.rint(_textured(48, 64, seed=k) * 255).astype(np.uint8) for k in range(3)]
     for ext in ("jpg", "png"):

@@ -84,7 +84,7 @@ def test_write_stack_from_the_cli_applies_dark_and_intensity_once(tmp_path_facto
     in 16-bit linear PNG under the frames' stems, ``stack`` lists what was applied, and a
     reader of OUT takes those frames as they are (no second dark subtraction or division)."""
     from rtiacq.cli import main
-    from rtiacq.core.imageio import write_image
+    from rtiacq.core.imagewrite import write_image
 
     folder = scene(tmp_path_factory, size_px=(256, 256), lights="49", spheres=2,
                    sphere_diameter_px=60, material="multi", seed=1)

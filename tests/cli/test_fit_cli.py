@@ -73,7 +73,7 @@ def test_newer_model_folder_is_refused(tmp_path, folder, capsys) -> None:
 
 
 def test_evaluate_with_mask_and_linear_space(tmp_path, folder, capsys) -> None:
-    from rtiacq.core.imageio import write_image
+    from rtiacq.core.imagewrite import write_image
     assert main(["fit", str(folder), "--model", "hsh3", "--out", str(tmp_path / "m"), "-q"]) == 0
     mask = np.zeros((20, 24), np.uint8)
     mask[4:16, 5:19] = 255

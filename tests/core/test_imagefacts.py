@@ -64,7 +64,8 @@ def test_lens_from_exif(tmp_path, shared_data):
 @pytest.mark.parametrize("ext", [".jpg", ".png"])
 def test_lens_exif_embedded_reads_back_and_leaves_pixels(tmp_path, ext):
     from rtiacq.core.imagefacts import lens_exif, lens_mm
-    from rtiacq.core.imageio import read_image, write_image
+    from rtiacq.core.imageio import read_image
+    from rtiacq.core.imagewrite import write_image
 
     rgb = np.random.default_rng(1).integers(0, 256, (48, 64, 3), dtype=np.uint8)
     plain, tagged = tmp_path / f"plain{ext}", tmp_path / f"tagged{ext}"
@@ -78,7 +79,7 @@ def test_lens_exif_embedded_reads_back_and_leaves_pixels(tmp_path, ext):
 
 def test_exif_not_embedded_in_tiff(tmp_path):
     from rtiacq.core.imagefacts import lens_exif
-    from rtiacq.core.imageio import write_image
+    from rtiacq.core.imagewrite import write_image
 
     with pytest.raises(ValueError, match="JPEG and PNG"):
         write_image(tmp_path / "a.tif", np.zeros((4, 4, 3), np.uint16),

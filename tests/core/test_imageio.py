@@ -11,8 +11,8 @@ from rtiacq.core.imageio import (
     read_gray,
     read_image,
     to_float,
-    write_image,
 )
+from rtiacq.core.imagewrite import write_image
 
 
 def _rand16(h=37, w=53, seed=0):

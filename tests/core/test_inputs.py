@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from rtiacq.core.errors import InputError, RtiacqWarning
-from rtiacq.core.imageio import write_image
+from rtiacq.core.imagewrite import write_image
 from rtiacq.core.inputs import find_input
 from rtiacq.core.lightfield import LightField, write_lightfield
 from rtiacq.core.lp import write_lp

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from rtiacq.core.errors import InputError, RtiacqWarning
-from rtiacq.core.imageio import read_float, write_image
+from rtiacq.core.imageio import read_float
+from rtiacq.core.imagewrite import write_image
 from rtiacq.core.lightfield import LightField, write_lightfield
 from rtiacq.core.lp import write_lp
 from rtiacq.core.mlic import MLIC

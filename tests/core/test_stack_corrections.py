@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rtiacq.core.errors import FormatError, InputError
-from rtiacq.core.imageio import write_image
+from rtiacq.core.imagewrite import write_image
 from rtiacq.core.lightfield import LightField, write_lightfield
 from rtiacq.core.lp import write_lp
 from rtiacq.core.mlic import MLIC
