@@ -73,6 +73,28 @@ def random_scene(seed: int, index: int, *, size_px: tuple[int, int] | None = Non
     )
 
 
+def visible_circle_px(sphere_truth: dict, truth: dict) -> tuple[tuple[float, float], float]:
+    """The circle a detector should find for one true sphere: its centre and radius, or,
+    under a pinhole camera, the circle fitted to its outline (the grazing rays' cone, an
+    ellipse elongated off axis and larger than the truth's f·r/d ``radius_px``)."""
+    from calibration.circle import fit_circle_kasa
+    from calibration.silhouette import SphereCone, cone_outline_px
+    from calibration.spheres import Sphere
+
+    cam = truth.get("camera") or {}
+    centre, radius = tuple(sphere_truth["center_px"]), float(sphere_truth["radius_px"])
+    if cam.get("model") != "perspective":
+        return centre, radius
+    c = np.asarray(sphere_truth["center_mm"], np.float64)  # resting on z = 0: z is r
+    half = math.asin(c[2] / math.dist(c, (0.0, 0.0, cam["distance_mm"])))
+    rr = cone_outline_px(SphereCone(centre, half, 0.0), Sphere(0, centre, radius),
+                         tuple(truth["size_px"]), cam["focal_px"], n=360)
+    ang = np.linspace(0.0, 2 * np.pi, len(rr), endpoint=False)
+    cu, cv, r = fit_circle_kasa(np.column_stack([centre[0] + rr * np.cos(ang),
+                                                 centre[1] + rr * np.sin(ang)]))
+    return (cu, cv), r
+
+
 def score(res, truth: dict) -> dict:
     """Errors of one calibration against its scene's truth (see the module docstring)."""
     true_dirs = np.array([led["direction"] for led in truth["lights"]["leds"]])
@@ -83,8 +105,9 @@ def score(res, truth: dict) -> dict:
         if math.dist(ts["center_px"], sph.center_px) > 0.5 * ts["radius_px"]:
             continue
         found += 1
-        centre_px.append(math.dist(ts["center_px"], sph.center_px))
-        radius_px.append(sph.radius_px - ts["radius_px"])
+        seen_px, seen_r = visible_circle_px(ts, truth)
+        centre_px.append(math.dist(seen_px, sph.center_px))
+        radius_px.append(sph.radius_px - seen_r)
         e = angle_between_deg(res.sphere_directions[k], np.array(ts["directions"]))[scored]
         missing += int(np.sum(~np.isfinite(e)))
         errs.append(e[np.isfinite(e)])

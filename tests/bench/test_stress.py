@@ -4,7 +4,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from rtiacq.bench.stress import main, random_scene, score, summary
+from rtiacq.bench.stress import main, random_scene, score, summary, visible_circle_px
 from simulators.scene.config import validate
 
 
@@ -72,3 +72,27 @@ def test_stress_runs_one_scene(tmp_path, capsys):
     again = json.loads(capsys.readouterr().out.strip().splitlines()[-2])
     assert again["ratio_to_render"] is None
     assert again.get("mean_deg") == rows[0].get("mean_deg")
+
+
+def test_a_pinhole_spheres_visible_circle():
+    """On the optical axis the outline is the circle of radius f·tan α (α the sphere's
+    angular radius: the camera is ``distance_mm`` above the plane the sphere rests on),
+    larger than f·sin α; off axis it is an ellipse
+    stretched radially, so its fitted circle is larger still and sits farther out than
+    the centre's projection."""
+    f, d, r = 2000.0, 300.0, 20.0
+    truth = {"camera": {"model": "perspective", "focal_px": f, "distance_mm": d},
+             "size_px": [1001, 1001]}
+    on = {"center_px": [500.0, 500.0], "radius_px": f * r / d, "center_mm": [0.0, 0.0, r]}
+    (cu, cv), rad = visible_circle_px(on, truth)
+    alpha = np.arcsin(r / (d - r))
+    assert (cu, cv) == pytest.approx((500.0, 500.0), abs=1e-6)
+    assert rad == pytest.approx(f * np.tan(alpha), rel=1e-6)
+    # 60 mm off axis: the centre projects to 500 + f·60/(d - r) on the plane's side
+    x = 60.0
+    off = {"center_px": [500.0 + f * x / (d - r), 500.0], "radius_px": f * r / d,
+           "center_mm": [x, 0.0, r]}
+    (ou, ov), orad = visible_circle_px(off, truth)
+    assert orad > rad and ou > off["center_px"][0] and ov == pytest.approx(500.0, abs=1e-6)
+    assert visible_circle_px(on, {"camera": {"model": "orthographic"}}) == (
+        (500.0, 500.0), on["radius_px"])
