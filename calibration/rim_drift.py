@@ -3,7 +3,9 @@ frames the refinement under the calibrated lights could not trust.
 
 :func:`verify_shifts` keeps the graph's shifts (calibration.drift_use) only where the
 spheres' rims show that the frame moved; :func:`rims_for_untrusted` reads the shift of a
-frame that matches its Lambertian prediction poorly from the rims in that frame itself.
+frame that matches its Lambertian prediction poorly from the rims in that frame itself;
+:func:`rims_in_every_frame` reads every frame's, for a drifting scene that is not
+Lambertian enough for the refinement.
 """
 
 from __future__ import annotations
@@ -132,3 +134,42 @@ def rims_for_untrusted(scan: StackScan, spheres: list[Sphere], shifts: np.ndarra
             out[i] = centre
             replaced.append(int(i))
     return out, np.asarray(replaced, int)
+
+
+#: :func:`rims_in_every_frame` needs every sphere's rim read in this share of the frames:
+#: 92–100 % on the drifting sweep scenes it helps; 15–68 % on the real coin and marble,
+#: whose rims it reads 2–5 px apart where both spheres are read
+_RIMS_READ_SHARE = 0.8
+
+
+def rims_in_every_frame(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray, *,
+                        outlines_px: list | None = None) -> np.ndarray | None:
+    """Every frame's shift as its spheres' rims put it: the median over the spheres of
+    :func:`_rim_shift`, searched around ``shifts`` (``outlines_px``: each sphere's pinhole
+    outline or None). For a stack that drifts on a scene not Lambertian enough for the
+    refinement under the lights, where the graph's shifts are all there is otherwise
+    (the 6 such sweep scenes: the rims' median 0.10–0.98 px off, median per scene, against
+    0.13–1.37 px for the shifts in use; on scenes the refinement vouches for, rims are the
+    worse reading: 0.06–0.70 against 0.02–0.08 px). None unless every sphere's rim is read
+    in at least :data:`_RIMS_READ_SHARE` of the frames after the first; frame 1 stays the
+    reference, and a frame none of whose rims is read keeps its shift."""
+    out = np.array(shifts, np.float64)
+    outlines = [None] * len(spheres) if outlines_px is None else outlines_px
+    seen = np.full((len(spheres), len(out), 2), np.nan)
+    others = len(out) - 1
+    if others < 1:
+        return None
+    for k, (s, o) in enumerate(zip(spheres, outlines, strict=True)):
+        missed = 0
+        for i in range(1, len(out)):
+            x = _rim_shift(scan, s, i, out[i], o)
+            if x is None:
+                missed += 1
+                if (others - missed) / others < _RIMS_READ_SHARE:  # too few left: stop
+                    return None
+            else:
+                seen[k, i] = x
+    read = np.isfinite(seen[:, 1:, 0])
+    any_read = read.any(axis=0)
+    out[1:][any_read] = np.nanmedian(seen[:, 1:][:, any_read], axis=0)
+    return out

@@ -21,7 +21,7 @@ from calibration.lights import FusedLights, choose_light_model, fuse_directions
 from calibration.near import near_field
 from calibration.per_sphere import sphere_directions, sphere_highlights
 from calibration.register import warps_from_shifts
-from calibration.rim_drift import rims_for_untrusted
+from calibration.rim_drift import rims_for_untrusted, rims_in_every_frame
 from calibration.scan import StackScan
 from calibration.silhouette import sphere_cones, sphere_outlines
 from calibration.spheres import Sphere, refit_registered, refit_still
@@ -83,24 +83,31 @@ def directions_pass(scan: StackScan, spheres: list[Sphere], highlights, shifts_p
 
 def _rims_where_unvouched(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
                           refined, graph_raw: np.ndarray, alignment: dict,
-                          f_px: float | None, cones: dict) -> np.ndarray:
+                          f_px: float | None, cones: dict, *, refit: bool = True
+                          ) -> tuple[np.ndarray, list[Sphere]]:
     """The frames no scene measurement vouches for, shifted as their spheres' rims moved
     (:func:`calibration.rim_drift.rims_for_untrusted`): with a credible refinement, the
     frames that match their prediction poorly (NCC below ``MIN_MATCH``; one untrusted for
     its misfit alone still matches, and its rims can be worse: a 13.5° frame of four 15.7 px
     spheres, matched at 0.953 and 0.09 px off, read 1.62 px off on every rim); without one
-    (a scene not Lambertian), the frames whose graph reading (more than 1 px) was left
-    unused, searched around it."""
+    (a scene not Lambertian) every frame, where the rims' check says the stack drifts and
+    the rims can be read (:func:`_rims_throughout`), else the frames whose graph reading
+    (more than 1 px) was left unused, searched around it. Returns the shifts and the
+    spheres (fitted again on the stack the rims register, unless ``refit`` is False)."""
+    if not refined.credible and alignment["applied"]:
+        read = _rims_throughout(scan, spheres, shifts, alignment, f_px, cones, refit=refit)
+        if read is not None:
+            return read
     if refined.credible:
         if not alignment["applied"]:
-            return shifts
+            return shifts, spheres
         check = ~(refined.match >= MIN_MATCH)  # NaN (no light) is checked too
         start, what = None, "matching their prediction poorly"
     else:
         check = np.hypot(*(graph_raw - shifts).T) > 1.0
         start, what = graph_raw, "whose graph measurement was not used"
     if len(spheres) < 2 or not np.any(check[1:]):  # nothing to read: no cone outlines
-        return shifts
+        return shifts, spheres
     out, replaced = rims_for_untrusted(
         scan, spheres, shifts, check, start,
         outlines_px=sphere_outlines(scan, spheres, f_px, cache=cones, n=180,
@@ -113,7 +120,7 @@ def _rims_where_unvouched(scan: StackScan, spheres: list[Sphere], shifts: np.nda
             warps=warps_from_shifts(out).tolist(),
             reason=alignment["reason"] + f"; {replaced.size} frame(s) {what} shifted as "
             "their spheres' rims moved")
-    return out
+    return out, spheres
 
 
 def _other_starts(scan: StackScan, spheres: list[Sphere], refined, graph_raw: np.ndarray,
@@ -149,6 +156,44 @@ def _other_starts(scan: StackScan, spheres: list[Sphere], refined, graph_raw: np
     return best
 
 
+#: rounds of reading the rims and fitting the spheres again on the stack they register
+_RIM_ROUNDS = 3
+
+
+def _rims_throughout(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
+                     alignment: dict, f_px: float | None, cones: dict, *, refit: bool = True
+                     ) -> tuple[np.ndarray, list[Sphere]] | None:
+    """Every frame's shift read from its spheres' rims
+    (:func:`calibration.rim_drift.rims_in_every_frame`), then the spheres fitted again on
+    the stack those shifts register and the rims read again against them, until the shifts
+    settle (0.05 px) or :data:`_RIM_ROUNDS` rounds: the spheres were fitted on the stack
+    registered by the graph's shifts, and a rim is read against where its sphere was
+    fitted. Sweep scene 2_1 (four 125 px chrome spheres on a wood relief, drifting 4.4 px):
+    one round 1.57° mean, fused, three 0.22°, against 2.95° with the graph's shifts. None
+    where the rims cannot be read in enough frames; a later round that cannot keeps the
+    round before."""
+    out = None
+    for rnd in range(_RIM_ROUNDS):
+        if rnd and refit:
+            spheres, _k = refit_registered(scan, spheres, out, search=False, gain=_REFIT_GAIN)
+        last = shifts if out is None else out
+        now = rims_in_every_frame(scan, spheres, last, outlines_px=sphere_outlines(
+            scan, spheres, f_px, cache=cones, n=180, shifts_px=last))
+        if now is None:
+            break
+        out = now
+        if np.abs(out - last).max() < 0.05:
+            break
+    if out is None:
+        return None
+    alignment.update(
+        measured_drift_px=out.round(4).tolist(), applied=True, model="translation",
+        warps=warps_from_shifts(out).tolist(),
+        reason=alignment["reason"] + "; every frame shifted as its spheres' rims moved (the "
+        "scene vouches for none)")
+    return out, spheres
+
+
 def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
                 alignment: dict, graph_raw: np.ndarray, graph_over: bool, names: list[str],
                 f_px: float | None, cones: dict,
@@ -180,8 +225,9 @@ def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
     shifts = used_px
     if refined is not None:
         shifts = decide_refined(alignment, refined, used_px, opt.drift_threshold_px)
-        shifts = _rims_where_unvouched(scan, spheres, shifts, refined, graph_raw, alignment,
-                                       f_px, cones)
+        shifts, spheres = _rims_where_unvouched(scan, spheres, shifts, refined, graph_raw,
+                                                alignment, f_px, cones,
+                                                refit=not opt.spheres)
         if not opt.spheres and np.abs(shifts).max() > SMEAR_PX:
             # shifts checked against the calibrated lights register the rims better than
             # the graph's did, though its own smear may have fitted them as regularly (a

@@ -45,3 +45,30 @@ def test_frames_left_unshifted_on_a_metal_relief_are_shifted_by_their_rims(
     err = light_error_deg(res, t)
     print(f"lights mean {err.mean():.2f}° max {err.max():.2f}°")
     assert err.mean() <= 3.5 and err.max() <= 8.0
+
+
+def test_rims_in_every_frame_need_every_sphere_read_in_most_frames(monkeypatch):
+    """Each frame's shift is the median of its spheres' rim readings, frame 1 untouched, a
+    frame with no reading kept; but where one sphere's rim is read in under 80 % of the
+    frames (the real coin: 22 % and 68 %, its two spheres 2–5 px apart), nothing is."""
+    from calibration import rim_drift
+    from calibration.spheres import Sphere
+
+    n = 11
+    truth_px = np.column_stack([np.linspace(0.0, 2.0, n), np.linspace(0.0, -1.0, n)])
+    unread = {1: set(), 2: {5}}
+
+    def fake_rim(scan, sphere, frame, start_px, outline_px=None):
+        if frame in unread[sphere.id]:
+            return None
+        return truth_px[frame] + (0.1 if sphere.id == 1 else -0.1)
+
+    monkeypatch.setattr(rim_drift, "_rim_shift", fake_rim)
+    spheres = [Sphere(1, (50.0, 50.0), 20.0), Sphere(2, (150.0, 50.0), 20.0)]
+    start = np.full((n, 2), 9.0)
+    out = rim_drift.rims_in_every_frame(None, spheres, start)
+    np.testing.assert_allclose(out[1:], truth_px[1:] + np.where(
+        np.arange(1, n)[:, None] == 5, 0.1, 0.0), atol=1e-12)
+    np.testing.assert_array_equal(out[0], start[0])
+    unread[2] = {1, 2, 3}  # 70 % of the frames after the first
+    assert rim_drift.rims_in_every_frame(None, spheres, start) is None

@@ -116,3 +116,28 @@ def test_pinhole_cone_read_on_the_registered_stack(tmp_path_factory):
     err = angle_deg(res.lights.directions, true)[np.degrees(np.arcsin(true[:, 2])) >= 10.0]
     print(f"2_8 corner sphere, 35 mm: lights mean {err.mean():.3f}° max {err.max():.3f}°")
     assert err.mean() <= 1.5 and err.max() <= 3.0
+
+
+def test_rims_read_every_frame_where_the_scene_vouches_for_none(tmp_path_factory):
+    """Stress scene 2_16: two 103 px black spheres on a gold relief, drifting up to 2.5 px.
+    Gold is not Lambertian enough for the refinement under the lights, and the graph's
+    readings were inconsistent in most frames, which stayed unshifted: shifts used 0.41 px
+    off (median; 1.36 px max), lights 0.97° / 3.15° mean / max. Once the rims' check says
+    the stack drifts, every frame is shifted as its spheres' rims moved: measured 0.375
+    px median (0.86 px max), lights 0.569° / 1.015°."""
+    folder = scene(tmp_path_factory, size_px=(640, 640), lights=36, spheres=2,
+                   sphere_diameter_px=102.7, material="gold", drift_px=2.46,
+                   mm_per_px=0.1295, relief_mm=2.59, seed=16)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    al = res.alignment
+    assert al["applied"] and "every frame shifted as its spheres' rims moved" in al["reason"]
+    drift = np.asarray(t["drift_px"], np.float64)
+    used = -np.asarray(al["warps"], np.float64)[:, :, 2]
+    shift_err = np.hypot(*(used - (drift - drift[0])).T)
+    true = true_directions(t)
+    err = angle_deg(res.lights.directions, true)[np.degrees(np.arcsin(true[:, 2])) >= 10.0]
+    print(f"2_16 drift used: median {np.median(shift_err):.3f} px, max {shift_err.max():.3f} "
+          f"px; lights mean {err.mean():.3f}° max {err.max():.3f}°")
+    assert np.median(shift_err) <= 0.45 and shift_err.max() <= 1.1
+    assert err.mean() <= 0.75 and err.max() <= 1.6
