@@ -33,18 +33,19 @@ def test_frames_left_unshifted_on_a_metal_relief_are_shifted_by_their_rims(
         tmp_path_factory):
     """512×384, two 100 px spheres on a metal relief, 35 mm lens, 6 px drifts: the scene is
     not Lambertian, so the refinement is not credible and the graph's shifts that its own
-    consistency or the rims' check turned down stay at zero. Read from each frame's rims
-    (the pinhole cone's outline): measured lights 2.43° / 6.11° mean / max, against
-    6.45° / 14.9° with those frames left unshifted."""
+    consistency or the rims' check turned down stay at zero: lights 6.45° / 14.9° mean /
+    max. Those frames read from their rims (the pinhole cone's outline): 2.43° / 6.11°.
+    Every frame read from its rims, the spheres fitted again on the stack that registers:
+    measured 0.60° / 4.97°."""
     folder = scene(tmp_path_factory, size_px=(512, 384), lights="49", spheres=2,
                    sphere_diameter_px=100, material="metal", drift_px=6.0, focal_mm=35.0,
                    seed=255)
     t = truth(folder)
     res = calibrate(folder / "frames", CalibrationOptions())
-    assert "whose graph measurement was not used shifted as" in res.alignment["reason"]
+    assert "every frame shifted as its spheres' rims moved" in res.alignment["reason"]
     err = light_error_deg(res, t)
     print(f"lights mean {err.mean():.2f}° max {err.max():.2f}°")
-    assert err.mean() <= 3.5 and err.max() <= 8.0
+    assert err.mean() <= 1.0 and err.max() <= 6.0
 
 
 def test_rims_in_every_frame_need_every_sphere_read_in_most_frames(monkeypatch):
