@@ -152,7 +152,8 @@ def rims_in_every_frame(scan: StackScan, spheres: list[Sphere], shifts: np.ndarr
     0.13–1.37 px for the shifts in use; on scenes the refinement vouches for, rims are the
     worse reading: 0.06–0.70 against 0.02–0.08 px). None unless every sphere's rim is read
     in at least :data:`_RIMS_READ_SHARE` of the frames after the first; frame 1 stays the
-    reference, and a frame none of whose rims is read keeps its shift."""
+    reference, and a frame whose rims are read on fewer than half its spheres keeps its
+    shift."""
     out = np.array(shifts, np.float64)
     outlines = [None] * len(spheres) if outlines_px is None else outlines_px
     seen = np.full((len(spheres), len(out), 2), np.nan)
@@ -169,7 +170,8 @@ def rims_in_every_frame(scan: StackScan, spheres: list[Sphere], shifts: np.ndarr
                     return None
             else:
                 seen[k, i] = x
-    read = np.isfinite(seen[:, 1:, 0])
-    any_read = read.any(axis=0)
-    out[1:][any_read] = np.nanmedian(seen[:, 1:][:, any_read], axis=0)
+    # a frame read on fewer than half its spheres keeps its shift (sweep scene 2_1's zenith
+    # frame: one of four chrome rims read, 3 px off)
+    enough = np.isfinite(seen[:, 1:, 0]).sum(axis=0) >= (len(spheres) + 1) // 2
+    out[1:][enough] = np.nanmedian(seen[:, 1:][:, enough], axis=0)
     return out

@@ -50,8 +50,9 @@ def test_frames_left_unshifted_on_a_metal_relief_are_shifted_by_their_rims(
 
 def test_rims_in_every_frame_need_every_sphere_read_in_most_frames(monkeypatch):
     """Each frame's shift is the median of its spheres' rim readings, frame 1 untouched, a
-    frame with no reading kept; but where one sphere's rim is read in under 80 % of the
-    frames (the real coin: 22 % and 68 %, its two spheres 2–5 px apart), nothing is."""
+    frame read on fewer than half its spheres kept; but where one sphere's rim is read in
+    under 80 % of the frames (the real coin: 22 % and 68 %, its two spheres 2–5 px apart),
+    nothing is."""
     from calibration import rim_drift
     from calibration.spheres import Sphere
 
@@ -62,14 +63,18 @@ def test_rims_in_every_frame_need_every_sphere_read_in_most_frames(monkeypatch):
     def fake_rim(scan, sphere, frame, start_px, outline_px=None):
         if frame in unread[sphere.id]:
             return None
-        return truth_px[frame] + (0.1 if sphere.id == 1 else -0.1)
+        return truth_px[frame] + {1: 0.1, 2: -0.1, 3: 0.0}[sphere.id]
 
     monkeypatch.setattr(rim_drift, "_rim_shift", fake_rim)
-    spheres = [Sphere(1, (50.0, 50.0), 20.0), Sphere(2, (150.0, 50.0), 20.0)]
+    spheres = [Sphere(k, (50.0 + 100 * k, 50.0), 20.0) for k in (1, 2, 3)]
+    unread[3] = {5}  # frame 5: one of three read
     start = np.full((n, 2), 9.0)
     out = rim_drift.rims_in_every_frame(None, spheres, start)
-    np.testing.assert_allclose(out[1:], truth_px[1:] + np.where(
-        np.arange(1, n)[:, None] == 5, 0.1, 0.0), atol=1e-12)
-    np.testing.assert_array_equal(out[0], start[0])
+    read = np.arange(n) != 5
+    np.testing.assert_allclose(out[1:][read[1:]], truth_px[1:][read[1:]], atol=1e-12)
+    np.testing.assert_array_equal(out[[0, 5]], start[[0, 5]])
+    unread[3] = set()  # two of three: the median of the two
+    np.testing.assert_allclose(rim_drift.rims_in_every_frame(None, spheres, start)[5],
+                               truth_px[5] + 0.05, atol=1e-12)
     unread[2] = {1, 2, 3}  # 70 % of the frames after the first
     assert rim_drift.rims_in_every_frame(None, spheres, start) is None
