@@ -169,10 +169,9 @@ def _rims_throughout(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
     settle (0.05 px) or :data:`_RIM_ROUNDS` rounds: the spheres were fitted on the stack
     registered by the graph's shifts, and a rim is read against where its sphere was
     fitted. Sweep scene 2_1 (four 125 px chrome spheres on a wood relief, drifting 4.4 px):
-    one round 1.57° mean, fused, three 0.22° (0.17° once a frame read on one
-    sphere alone keeps its shift), against 2.95° with the graph's shifts. None
-    where the rims cannot be read in enough frames; a later round that cannot keeps the
-    round before."""
+    fused lights 2.95° mean with the graph's shifts, 1.44° after one round, 0.17° after
+    three. None where the rims cannot be read in enough frames; a later round that cannot
+    keeps the round before."""
     out = None
     for rnd in range(_RIM_ROUNDS):
         if rnd and refit:
@@ -191,7 +190,7 @@ def _rims_throughout(scan: StackScan, spheres: list[Sphere], shifts: np.ndarray,
         measured_drift_px=out.round(4).tolist(), applied=True, model="translation",
         warps=warps_from_shifts(out).tolist(),
         reason=alignment["reason"] + "; every frame shifted as its spheres' rims moved (the "
-        "scene vouches for none)")
+        "refinement could not vouch for the graph's shifts)")
     return out, spheres
 
 

@@ -7,7 +7,8 @@ diameter and kind (black or chrome), base material, directional or near lights, 
 orthographic or a pinhole camera (35–105 mm), spheres that mirror the lit plane, vignetting,
 LED spread and ambient light. It is rendered by the simulator and calibrated with default
 options, as a user who gives nothing would. Reported per scene: the spheres found against
-the true ones (with the largest centre and radius errors), the light error of every found
+the true ones (with the largest centre and radius errors, against the circle of each
+sphere's visible outline: :func:`visible_circle_px`), the light error of every found
 sphere against the direction that sphere truly sees (lights at ≥ 10° elevation), the fused
 lights' error for directional scenes, the model chosen (counted where two or more spheres
 were found) and the calibration time as a ratio to the render time of the same scene.
