@@ -195,7 +195,7 @@ def test_coin_circles_match_the_disc_seen_in_a_lit_frame(coin, coin_result):
                    "circles, Relight's highlight rule reproduces info.json to 1.09 deg; our "
                    "highlights lie 0.6 / 2.7 px (median) from Relight's; with our circles we "
                    "are 20.7 deg off. rtiacq's lights relight better (leave-one-out HSH3 "
-                   "30.58 vs 30.17 dB)")
+                   "30.46 vs 30.17 dB)")
 def test_coin_two_spheres_within_1_5_degrees(coin, coin_result):
     ref = np.array(json.loads((coin / "output" / "info.json").read_text())["lights"])
     ref = ref.reshape(-1, 3)
