@@ -309,7 +309,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     rims_px = first  # where the rim cones are read
     dirs, unc, normals = sphere_directions(spheres, all_hl, first, n, f_px, scan.size_px,
                                            cones=sphere_cones(scan, spheres, f_px, cache=cones,
-                                                              shifts_px=first))
+                                                              shifts_px=rims_px))
     rejected = []
     if not opt.spheres and len(spheres) > 1:
         spheres, all_hl, (dirs, unc, normals), rejected = drop_rejected(
@@ -334,7 +334,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
             steps.append(Step(name, done, reason, tick()))
 
         placed = second_pass(scan, opt, SpherePass(spheres, all_hl, dirs, unc, normals, fused,
-                                                   first),
+                                                   first, rims_px),
                              shifts, alignment=alignment, graph_raw=graph_raw,
                              graph_over=graph_over, names=names, f_px=f_px, cones=cones,
                              record=record)

@@ -88,14 +88,18 @@ def _rim_shift(scan: StackScan, sphere: Sphere, frame: int, start_px: np.ndarray
     return start_px + delta
 
 
+def _outlines(spheres: list[Sphere], outlines_px: list | None) -> list:
+    """Each sphere's pinhole outline, or None for each (circles)."""
+    return [None] * len(spheres) if outlines_px is None else outlines_px
+
+
 def _rims_seen(scan: StackScan, spheres: list[Sphere], frame: int, start_px: np.ndarray,
                outlines_px: list | None) -> np.ndarray:
     """(k, 2) where each sphere whose rim could be read sits in ``frame``
     (:func:`_rim_shift` around ``start_px``; ``outlines_px`` each sphere's pinhole outline,
     or None for circles)."""
-    outlines = [None] * len(spheres) if outlines_px is None else outlines_px
     seen = [_rim_shift(scan, s, frame, start_px, o)
-            for s, o in zip(spheres, outlines, strict=True)]
+            for s, o in zip(spheres, _outlines(spheres, outlines_px), strict=True)]
     return np.array([x for x in seen if x is not None]).reshape(-1, 2)
 
 
@@ -155,12 +159,11 @@ def rims_in_every_frame(scan: StackScan, spheres: list[Sphere], shifts: np.ndarr
     reference, and a frame whose rims are read on fewer than half its spheres keeps its
     shift."""
     out = np.array(shifts, np.float64)
-    outlines = [None] * len(spheres) if outlines_px is None else outlines_px
-    seen = np.full((len(spheres), len(out), 2), np.nan)
     others = len(out) - 1
     if others < 1:
         return None
-    for k, (s, o) in enumerate(zip(spheres, outlines, strict=True)):
+    seen = np.full((len(spheres), len(out), 2), np.nan)
+    for k, (s, o) in enumerate(zip(spheres, _outlines(spheres, outlines_px), strict=True)):
         missed = 0
         for i in range(1, len(out)):
             x = _rim_shift(scan, s, i, out[i], o)

@@ -62,7 +62,7 @@ class SpherePass:
     normals: np.ndarray
     fused: FusedLights
     shifts_px: np.ndarray
-    rims_px: np.ndarray | None = None
+    rims_px: np.ndarray
 
 
 def directions_pass(scan: StackScan, spheres: list[Sphere], highlights, shifts_px, f_px,
