@@ -148,7 +148,8 @@ def sphere_cone(scan: StackScan, sphere: Sphere, f_px: float, *,
     c = (sphere.center_px[0] - box[0], sphere.center_px[1] - box[1])
     cones = [_cone_on(img, excl, c, sphere, origin, search, scan.size_px, f_px, n_rays)
              for img, excl in zip(*rim_images(scan, box, sphere.center_px, sphere.radius_px,
-                                                   quantile=sphere.silhouette_quantile),
+                                                   quantile=sphere.silhouette_quantile,
+                                                   unclipped=sphere.unclipped),
                                   strict=True)]
     return prefer_silhouette(*cones)  # as the circle fit chooses
 
@@ -170,7 +171,7 @@ def sphere_cones(scan: StackScan, spheres: list[Sphere], f_px: float | None, *,
     out = []
     for s, sh in zip(spheres, per, strict=True):
         sh = None if sh is None or not np.any(sh) else np.asarray(sh, np.float64)
-        key = (tuple(s.center_px), float(s.radius_px), s.rim, s.silhouette_quantile,
+        key = (tuple(s.center_px), float(s.radius_px), s.rim, s.silhouette_quantile, s.unclipped,
                None if sh is None else np.round(sh, 4).tobytes())  # what the cone is read from
         if key not in cache:
             seen = scan if sh is None else registered_view(scan, sh, with_reduced=False)

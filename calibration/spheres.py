@@ -17,6 +17,7 @@ import numpy as np
 
 from calibration.circle import CircleFit, fit_circle, radial_edge_points
 from calibration.circle_search import edge_maps, search_circle
+from calibration.clipped_rim import clipped_code, unclipped_frames
 from calibration.rim_profile import fresnel_rim
 from calibration.scan import RegisteredScan, StackScan, registered_view
 from calibration.sphere_detect import (
@@ -34,7 +35,8 @@ class Sphere:
 
     ``silhouette_quantile``: the quantile of the stack that its silhouette image was read
     on (:func:`rim_images`); ``rim_steepness``: the median |d/dρ| (linear light per px) of
-    that image at the fitted rim, which a drift left in the stack flattens."""
+    that image at the fitted rim, which a drift left in the stack flattens; ``unclipped``:
+    whether that image left out the frames that clip the rim (:func:`unclipped_frames`)."""
 
     id: int
     center_px: tuple[float, float]
@@ -48,6 +50,7 @@ class Sphere:
     rim: str = "edge"
     silhouette_quantile: float = 0.5
     rim_steepness: float = 0.0
+    unclipped: bool = False
 
 
 def crop_box(center_px, radius_px: float, size_px: tuple[int, int], *,
@@ -96,28 +99,32 @@ STILL_QUANTILE = 0.7
 
 
 def rim_images(scan: StackScan, box, center_px, radius_px: float, *, quantile: float = 0.5,
-               min_median_contrast: float = 3.0) -> tuple[list, list]:
+               min_median_contrast: float = 3.0, unclipped: bool = False
+               ) -> tuple[list, list]:
     """The two images a rim is measured on, cropped to ``box``, and the mask of each whose
     edges are not trusted: the stack's max (edges near clipped pixels dropped) and a
     silhouette image (the stack's ``quantile``, the median by default, or the linear mean
     where that shows the rim with less than ``min_median_contrast``; see
-    :data:`STILL_QUANTILE`)."""
+    :data:`STILL_QUANTILE`), over every frame or, ``unclipped``, over those that leave the
+    rim unclipped (:func:`unclipped_frames`) where the silhouette is the mean (a quantile
+    is hardly moved by a few clipped frames)."""
     u0, v0 = box[0], box[1]
     native = scan.crop_stack(box)
     mx = scan.to_linear(native.max(axis=0))
+    c0 = (center_px[0] - u0, center_px[1] - v0)
+    top_code = clipped_code(scan.full_scale)
     # the silhouette: a quantile of the stack (free of glints and grazing rim reflections,
     # and of the contact shadow) where it shows the rim with contrast; on a dark or metallic
     # background its contrast is a few grey levels and the linear mean, far less noisy, is
     # used instead
-    med = scan.to_linear(np.round(stack_quantile(native, quantile))
-                         .astype(native.dtype))
-    c0 = (center_px[0] - u0, center_px[1] - v0)
+    med = scan.to_linear(np.round(stack_quantile(native, quantile)).astype(native.dtype))
     if _rim_contrast(med, c0, radius_px) < min_median_contrast:
-        med = np.mean([scan.to_linear(f) for f in native], axis=0, dtype=np.float64)
+        frames = unclipped_frames(native, c0, radius_px, top_code) if unclipped else None
+        sil = native if frames is None else native[frames]
+        med = np.mean([scan.to_linear(f) for f in sil], axis=0, dtype=np.float64)
     # a clipped background (a metallic object lit in some frame) pulls the max image's
     # steepest edge inward: rays whose edge lies within 2 px of a clipped pixel are dropped
-    top = float(scan.to_linear(np.array([int(np.ceil(0.98 * scan.full_scale))],
-                                        dtype=native.dtype))[0])
+    top = float(scan.to_linear(np.array([top_code], dtype=native.dtype))[0])
     clipped = cv2.dilate((mx >= top).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
     return [mx, med], [clipped, None]
 
@@ -145,17 +152,71 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
     ±5 % and ±3 % around the current radius; then, where the chosen image's rim is a
     Fresnel ramp into a brighter background (:func:`calibration.rim_profile.fresnel_rim`),
     the circle through that ramp's outer end instead of its steepest edge
-    (``rim="fresnel"``).
+    (``rim="fresnel"``). Where the silhouette is the linear mean and some frames clip the
+    background beside the rim, the rim is refined again without them
+    (:func:`unclipped_frames`) from the fit on every frame, where that is regular enough to
+    be a rim (:data:`UNCLIPPED_MAX_RMS`); kept where at least as regular and a correction
+    of it (:data:`UNCLIPPED_RMS_RATIO`, :data:`UNCLIPPED_MOVE`).
     """
     box = crop_box(center_px, radius_px, scan.size_px)
+    kw = dict(sphere_id=sphere_id, kind=kind, source=source, n_rays=n_rays,
+              quantile=quantile, min_median_contrast=min_median_contrast)
+    every = _fit_rim(scan, box, center_px, radius_px, unclipped=False, **kw)
+    if not every.fit_rms_px <= UNCLIPPED_MAX_RMS * every.radius_px or not _mean_clipped(
+            scan, box, center_px, radius_px, quantile, min_median_contrast):
+        return every
+    # a correction of that rim, not another circle: from its fit, searched within 8 %
+    free = _fit_rim(scan, box, every.center_px, every.radius_px, unclipped=True,
+                    searches=(0.08, 0.05, 0.03), **kw)
+    moved = max(abs(free.radius_px - every.radius_px),
+                float(np.hypot(*np.subtract(free.center_px, every.center_px))))
+    if (not np.isfinite(free.fit_rms_px) or moved > UNCLIPPED_MOVE * every.radius_px
+            or free.fit_rms_px > UNCLIPPED_RMS_RATIO * every.fit_rms_px):
+        return every
+    return free
+
+
+#: an unclipped silhouette's rim fit is not kept where its RMS exceeds this factor × the
+#: every-frame fit's: where the clipped frames carried the rim's contrast (sweep scene 2_9,
+#: spheres mirroring a metal: 0.39 → 0.75 px, radius +1.2 px, lights 1.0° → 3.6°), or the
+#: fit sits on a mirrored horizon, which the search on the registered stack must leave
+#: (0.86 → 0.91 px); kept on 2_5, 2_33 and 2_39: 0.16 → 0.07, 0.10 → 0.07, 0.15 → 0.08 px.
+#: 2_29 (glossy, 50 mm lens) would gain (lights 0.97° → 0.28°) at 0.74 → 0.87 px: not taken
+UNCLIPPED_RMS_RATIO = 1.0
+#: ... nor where it moves the centre or the radius by more than this share of the radius
+#: (kept: about 1 %)
+UNCLIPPED_MOVE = 0.04
+#: ... and none is tried where the every-frame fit's RMS exceeds this share of the radius:
+#: no rim to correct (kept: 0.2–0.4 %; 2_9's candidate on a wrong circle, 5 %, went to
+#: an inner one at RMS 0.07 px, which the vetting then rejected, and a sphere was lost)
+UNCLIPPED_MAX_RMS = 0.02
+
+
+def _mean_clipped(scan: StackScan, box, center_px, radius_px: float, quantile: float,
+                  min_median_contrast: float) -> bool:
+    """Whether the silhouette of :func:`rim_images` is the linear mean and some frames clip
+    the rim's ring (:func:`unclipped_frames`)."""
+    native = scan.crop_stack(box)
+    c0 = (center_px[0] - box[0], center_px[1] - box[1])
+    if unclipped_frames(native, c0, radius_px, clipped_code(scan.full_scale)) is None:
+        return False
+    med = scan.to_linear(np.round(stack_quantile(native, quantile)).astype(native.dtype))
+    return _rim_contrast(med, c0, radius_px) < min_median_contrast
+
+
+def _fit_rim(scan: StackScan, box, center_px, radius_px: float, *, sphere_id: int, kind: str,
+             source: str, n_rays: int, quantile: float, min_median_contrast: float,
+             unclipped: bool, searches=(0.15, 0.05, 0.03)) -> Sphere:
+    """:func:`refine_sphere` on the images of :func:`rim_images` (``unclipped`` or not),
+    in rounds searching ``searches`` (shares of the radius) around the current circle."""
     u0, v0 = box[0], box[1]
     images, excludes = rim_images(scan, box, center_px, radius_px, quantile=quantile,
-                                  min_median_contrast=min_median_contrast)
+                                  min_median_contrast=min_median_contrast, unclipped=unclipped)
     c = np.array([center_px[0] - u0, center_px[1] - v0], dtype=np.float64)
     r = float(radius_px)
     best: CircleFit | None = None
     sil_strength = None  # |d/dρ| at the silhouette's edge points, last round that found any
-    for search in (0.15, 0.05, 0.03):
+    for search in searches:
         fits = []
         for k, (img, excl) in enumerate(zip(images, excludes, strict=True)):
             pts, strength = radial_edge_points(img, c, r, n_rays=n_rays, search=search,
@@ -177,12 +238,20 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
     # a glossy sphere's rim against a brighter background is a Fresnel ramp, not a step
     rim = "edge"
     fresnel = fresnel_rim(images[chosen], c, r, exclude=excludes[chosen])
+    if fresnel is not None and chosen == 1:
+        # the ramp is read where it is more regular, as the edge is: the silhouette's
+        # quantile mixes frames whose backgrounds differ, the max is one bright frame's ramp
+        # (sweep scene 2_13, 40 px glossy spheres on plaster: the median's ramp radius
+        # +0.38 px, RMS 0.16; the max's +0.03 px, RMS 0.03)
+        fresnel = prefer_silhouette(fresnel_rim(images[0], c, r, exclude=excludes[0]),
+                                    fresnel)
     if fresnel is not None:
         best, rim = fresnel, "fresnel"
         c, r = np.array(best.center_px), best.radius_px
     return Sphere(sphere_id, (float(c[0] + u0), float(c[1] + v0)), float(r), kind,
                   best.rms_px, best.center_sigma_px, best.radius_sigma_px, source,
-                  best.n_points, rim, silhouette_quantile=quantile, rim_steepness=steepness)
+                  best.n_points, rim, silhouette_quantile=quantile, rim_steepness=steepness,
+                  unclipped=unclipped)
 
 
 def renumber(spheres: list[Sphere]) -> list[Sphere]:
@@ -285,8 +354,21 @@ def refit_registered(scan: StackScan, spheres: list[Sphere], shifts_px: np.ndarr
 
 def refit_still(scan: StackScan, spheres: list[Sphere]) -> list[Sphere]:
     """The spheres found on a stack measured not to drift, fitted again on the silhouette
-    of :data:`STILL_QUANTILE` (clear of the contact shadow), from their circles."""
-    return [refine_sphere(scan, s.center_px, s.radius_px, sphere_id=s.id, kind=s.kind,
-                          source=s.source, quantile=STILL_QUANTILE)
-            if s.source == "auto" and s.silhouette_quantile != STILL_QUANTILE else s
-            for s in spheres]
+    of :data:`STILL_QUANTILE` (clear of the contact shadow), from their circles; a fit
+    :data:`STILL_RMS_RATIO` × less regular than the old one is not taken (on a metal lit by
+    near LEDs, the quantile falls between the few frames that light the ring and the dark
+    others: sweep scene 2_39, RMS 0.08 → 0.37 px, centre moved 0.3 px)."""
+    out = []
+    for s in spheres:
+        if s.source != "auto" or s.silhouette_quantile == STILL_QUANTILE:
+            out.append(s)
+            continue
+        new = refine_sphere(scan, s.center_px, s.radius_px, sphere_id=s.id, kind=s.kind,
+                            source=s.source, quantile=STILL_QUANTILE)
+        out.append(s if new.fit_rms_px > STILL_RMS_RATIO * s.fit_rms_px else new)
+    return out
+
+
+#: (× 3, not × 1.5: a Fresnel ramp's fit is less regular than the steepest edge inside it,
+#: and right: 40 px glossy spheres, edge −0.26 px at RMS 0.04, ramp +0.2 px at 0.08)
+STILL_RMS_RATIO = 3.0

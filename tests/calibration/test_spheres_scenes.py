@@ -332,3 +332,26 @@ def test_a_sharp_rim_the_coarse_search_steps_past_is_found(tmp_path_factory):
     err = light_error_deg(res, t)
     print(f"sharp rim, coarse steps: lights mean {err.mean():.3f}° max {err.max():.3f}°")
     assert err.mean() <= 0.2 and err.max() <= 0.5
+
+
+@pytest.mark.slow
+def test_glossy_rim_ramp_read_on_the_more_regular_image(tmp_path_factory):
+    """Stress scene 2_13 made small: two 40 px glossy black spheres mirroring a plaster
+    relief, drifting 5.9 px. The rim is a Fresnel ramp; read on the silhouette (the median
+    of frames whose backgrounds differ) the ramp's radius came out +0.37 px (lights 0.61° /
+    1.28° mean / max); on the max image, one bright frame's ramp, far more regular (RMS
+    0.03 against 0.16 px on the stress scene), it reads right: measured radii +0.06 and
+    +0.05 px, lights 0.27° / 0.55°."""
+    folder = scene(tmp_path_factory, size_px=(512, 384), lights=36, spheres=2,
+                   sphere_diameter_px=39.8, material="plaster", sphere_reflections=True,
+                   vignetting=True, drift_px=5.86, mm_per_px=0.0699, relief_mm=2.89, seed=13)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    assert len(res.spheres) == 2
+    dr = [s.radius_px - true_sphere(t, s.center_px)["radius_px"] for s in res.spheres]
+    err = light_error_deg(res, t)
+    print(f"glossy 40 px: radii {np.round(dr, 3).tolist()}, lights mean {err.mean():.3f}° "
+          f"max {err.max():.3f}°")
+    assert all(s.rim == "fresnel" for s in res.spheres)
+    assert all(abs(d) <= 0.15 for d in dr)
+    assert err.mean() <= 0.4 and err.max() <= 0.9
