@@ -70,7 +70,7 @@ def saturated_everywhere(scan: StackScan, sph: Sphere) -> bool:
     highlight can be located on it)."""
     box = crop_box(sph.center_px, sph.radius_px, scan.size_px, margin=0.7)
     native = scan.crop_stack(box)
-    sat = native >= 0.98 * scan.full_scale
+    sat = native >= clipped_code(scan.full_scale)
     frac = sat.reshape(len(native), -1).mean(axis=1)
     return bool(np.all(frac >= 0.5))
 
@@ -108,6 +108,17 @@ def rim_images(scan: StackScan, box, center_px, radius_px: float, *, quantile: f
     :data:`STILL_QUANTILE`), over every frame or, ``unclipped``, over those that leave the
     rim unclipped (:func:`unclipped_frames`) where the silhouette is the mean (a quantile
     is hardly moved by a few clipped frames)."""
+    images, excludes, _clipped = _rim_images(scan, box, center_px, radius_px,
+                                             quantile=quantile,
+                                             min_median_contrast=min_median_contrast,
+                                             unclipped=unclipped)
+    return images, excludes
+
+
+def _rim_images(scan: StackScan, box, center_px, radius_px: float, *, quantile: float,
+                min_median_contrast: float, unclipped: bool) -> tuple[list, list, bool]:
+    """:func:`rim_images`, and whether its silhouette is the linear mean of a stack some of
+    whose frames clip the rim (which ``unclipped`` leaves out)."""
     u0, v0 = box[0], box[1]
     native = scan.crop_stack(box)
     mx = scan.to_linear(native.max(axis=0))
@@ -118,15 +129,16 @@ def rim_images(scan: StackScan, box, center_px, radius_px: float, *, quantile: f
     # background its contrast is a few grey levels and the linear mean, far less noisy, is
     # used instead
     med = scan.to_linear(np.round(stack_quantile(native, quantile)).astype(native.dtype))
+    frames = None
     if _rim_contrast(med, c0, radius_px) < min_median_contrast:
-        frames = unclipped_frames(native, c0, radius_px, top_code) if unclipped else None
-        sil = native if frames is None else native[frames]
+        frames = unclipped_frames(native, c0, radius_px, top_code)
+        sil = native if frames is None or not unclipped else native[frames]
         med = np.mean([scan.to_linear(f) for f in sil], axis=0, dtype=np.float64)
     # a clipped background (a metallic object lit in some frame) pulls the max image's
     # steepest edge inward: rays whose edge lies within 2 px of a clipped pixel are dropped
     top = float(scan.to_linear(np.array([top_code], dtype=native.dtype))[0])
     clipped = cv2.dilate((mx >= top).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
-    return [mx, med], [clipped, None]
+    return [mx, med], [clipped, None], frames is not None
 
 
 def prefer_silhouette(on_max, on_silhouette):
@@ -161,13 +173,12 @@ def refine_sphere(scan: StackScan, center_px, radius_px: float, *, sphere_id: in
     box = crop_box(center_px, radius_px, scan.size_px)
     kw = dict(sphere_id=sphere_id, kind=kind, source=source, n_rays=n_rays,
               quantile=quantile, min_median_contrast=min_median_contrast)
-    every = _fit_rim(scan, box, center_px, radius_px, unclipped=False, **kw)
-    if not every.fit_rms_px <= UNCLIPPED_MAX_RMS * every.radius_px or not _mean_clipped(
-            scan, box, center_px, radius_px, quantile, min_median_contrast):
+    every, mean_clipped = _fit_rim(scan, box, center_px, radius_px, unclipped=False, **kw)
+    if not mean_clipped or not every.fit_rms_px <= UNCLIPPED_MAX_RMS * every.radius_px:
         return every
     # a correction of that rim, not another circle: from its fit, searched within 8 %
-    free = _fit_rim(scan, box, every.center_px, every.radius_px, unclipped=True,
-                    searches=(0.08, 0.05, 0.03), **kw)
+    free, _ = _fit_rim(scan, box, every.center_px, every.radius_px, unclipped=True,
+                       searches=(0.08, 0.05, 0.03), **kw)
     moved = max(abs(free.radius_px - every.radius_px),
                 float(np.hypot(*np.subtract(free.center_px, every.center_px))))
     if (not np.isfinite(free.fit_rms_px) or moved > UNCLIPPED_MOVE * every.radius_px
@@ -192,26 +203,16 @@ UNCLIPPED_MOVE = 0.04
 UNCLIPPED_MAX_RMS = 0.02
 
 
-def _mean_clipped(scan: StackScan, box, center_px, radius_px: float, quantile: float,
-                  min_median_contrast: float) -> bool:
-    """Whether the silhouette of :func:`rim_images` is the linear mean and some frames clip
-    the rim's ring (:func:`unclipped_frames`)."""
-    native = scan.crop_stack(box)
-    c0 = (center_px[0] - box[0], center_px[1] - box[1])
-    if unclipped_frames(native, c0, radius_px, clipped_code(scan.full_scale)) is None:
-        return False
-    med = scan.to_linear(np.round(stack_quantile(native, quantile)).astype(native.dtype))
-    return _rim_contrast(med, c0, radius_px) < min_median_contrast
-
-
 def _fit_rim(scan: StackScan, box, center_px, radius_px: float, *, sphere_id: int, kind: str,
              source: str, n_rays: int, quantile: float, min_median_contrast: float,
-             unclipped: bool, searches=(0.15, 0.05, 0.03)) -> Sphere:
+             unclipped: bool, searches=(0.15, 0.05, 0.03)) -> tuple[Sphere, bool]:
     """:func:`refine_sphere` on the images of :func:`rim_images` (``unclipped`` or not),
-    in rounds searching ``searches`` (shares of the radius) around the current circle."""
+    in rounds searching ``searches`` (shares of the radius) around the current circle; and
+    whether the silhouette, read at the circle given, is a mean some frames clip."""
     u0, v0 = box[0], box[1]
-    images, excludes = rim_images(scan, box, center_px, radius_px, quantile=quantile,
-                                  min_median_contrast=min_median_contrast, unclipped=unclipped)
+    images, excludes, mean_clipped = _rim_images(
+        scan, box, center_px, radius_px, quantile=quantile,
+        min_median_contrast=min_median_contrast, unclipped=unclipped)
     c = np.array([center_px[0] - u0, center_px[1] - v0], dtype=np.float64)
     r = float(radius_px)
     best: CircleFit | None = None
@@ -233,7 +234,7 @@ def _fit_rim(scan: StackScan, box, center_px, radius_px: float, *, sphere_id: in
         r = best.radius_px
     if best is None:
         return Sphere(sphere_id, (float(center_px[0]), float(center_px[1])), float(radius_px),
-                      kind, float("nan"), float("inf"), float("inf"), source, 0)
+                      kind, float("nan"), float("inf"), float("inf"), source, 0), mean_clipped
     steepness = 0.0 if sil_strength is None else float(np.median(sil_strength))
     # a glossy sphere's rim against a brighter background is a Fresnel ramp, not a step
     rim = "edge"
@@ -251,7 +252,7 @@ def _fit_rim(scan: StackScan, box, center_px, radius_px: float, *, sphere_id: in
     return Sphere(sphere_id, (float(c[0] + u0), float(c[1] + v0)), float(r), kind,
                   best.rms_px, best.center_sigma_px, best.radius_sigma_px, source,
                   best.n_points, rim, silhouette_quantile=quantile, rim_steepness=steepness,
-                  unclipped=unclipped)
+                  unclipped=unclipped), mean_clipped
 
 
 def renumber(spheres: list[Sphere]) -> list[Sphere]:

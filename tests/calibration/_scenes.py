@@ -48,3 +48,21 @@ def light_error_deg(res, t: dict) -> np.ndarray:
 def true_sphere(t: dict, center_px) -> dict:
     return min(t["spheres"], key=lambda s: np.hypot(s["center_px"][0] - center_px[0],
                                                      s["center_px"][1] - center_px[1]))
+
+
+# a synthetic stack for rim fits: a dark disc, its background level per frame
+DISC_CENTRE = (60.3, 58.7)
+DISC_RADIUS = 30.0
+
+
+def disc_stack(levels: list[float], *, size: int = 120, sigma_px: float = 0.7,
+               disc: float = 1000.0) -> np.ndarray:
+    """(N, size, size, 3) uint16 linear frames: a dark disc (level ``disc``) on a flat
+    background at each of ``levels`` (clipped at 65535), its edge blurred by a Gaussian."""
+    from scipy.special import erf
+
+    yy, xx = np.mgrid[0:size, 0:size].astype(np.float64)
+    rho = np.hypot(xx - DISC_CENTRE[0], yy - DISC_CENTRE[1]) - DISC_RADIUS
+    outside = 0.5 * (1.0 + erf(rho / (np.sqrt(2.0) * sigma_px)))
+    frames = [np.clip(disc + (b - disc) * outside, 0, 65535) for b in levels]
+    return np.repeat(np.round(np.array(frames))[..., None], 3, axis=-1).astype(np.uint16)
