@@ -60,17 +60,33 @@ def horizon_fractions(scan: StackScan, trail: np.ndarray, centre, radius: float,
     return len(np.setdiff1d(seen, fr[above])) / len(seen), outside
 
 
-def is_mirrored_horizon(below: float, outside: float) -> bool:
-    """From a circle's :func:`horizon_fractions`: it puts the lights of
-    :data:`_HORIZON_FRAMES` of the trail's frames below the horizon, and (almost) no frame's
-    spots lie outside it (a drifting stack's spots spread past any circle)."""
-    return outside <= _HORIZON_NONE and below >= _HORIZON_FRAMES
+def _stray(fraction: float, n_frames: int) -> bool:
+    """At most :data:`_HORIZON_NONE` of a trail's ``n_frames`` frames, or one frame."""
+    return fraction <= max(_HORIZON_NONE, 1.000001 / n_frames)
 
 
-def clears_horizon(below: float) -> bool:
-    """From a circle's fraction of frames below the horizon (:func:`horizon_fractions`):
-    it puts (almost) no light there."""
-    return below <= _HORIZON_NONE
+def is_mirrored_horizon(below: float, outside: float, n_frames: int) -> bool:
+    """From a circle's :func:`horizon_fractions` for a trail of ``n_frames`` frames: it puts
+    the lights of :data:`_HORIZON_FRAMES` of them below the horizon, and (almost) no frame's
+    spots lie outside it (a drifting stack's spots spread past any circle). One frame may:
+    a relief's glint mirrored on the ring between horizon and rim (1.18 r out on a 60 px
+    chrome sphere, the only spot of its frame); the rim found further out must then hold
+    it (:func:`holds_trail`)."""
+    return _stray(outside, n_frames) and below >= _HORIZON_FRAMES
+
+
+def holds_trail(outside: float) -> bool:
+    """From a circle's fraction of frames whose spots all lie outside it
+    (:func:`horizon_fractions`): (almost) none do. A glass ball's second highlight 2.5 r
+    out in one of 38 frames (the real coin) keeps its inner circle."""
+    return outside <= _HORIZON_NONE
+
+
+def clears_horizon(below: float, n_frames: int) -> bool:
+    """From a circle's fraction of frames below the horizon (:func:`horizon_fractions`)
+    for a trail of ``n_frames`` frames: it puts (almost) no light there, one frame at most
+    (that mirrored glint, now on the sphere's ring)."""
+    return _stray(below, n_frames)
 
 
 def rim_of_horizon(scan: StackScan, centre, radius: float, f_px: float,

@@ -17,6 +17,7 @@ import numpy as np
 from calibration.circle_search import circle_scores, edge_maps, search_circle, without_disc
 from calibration.horizon import (
     clears_horizon,
+    holds_trail,
     horizon_fractions,
     is_mirrored_horizon,
     rim_of_horizon,
@@ -169,7 +170,8 @@ def beyond_mirrored_horizon(scan: StackScan, maps, trail: np.ndarray, centre, ra
     if o_hi <= 1.3 * radius:
         return centre, radius, score
     below, outside = horizon_fractions(scan, trail, centre + org, radius, f_px)
-    if not is_mirrored_horizon(below, outside):
+    n_frames = len(np.unique(trail[:, 2]))
+    if not is_mirrored_horizon(below, outside, n_frames):
         return centre, radius, score
     mask = (_MASK_ORTHOGRAPHIC if f_px is None else _MASK_PINHOLE) * radius
     outer = without_disc(maps, centre, mask)
@@ -177,8 +179,8 @@ def beyond_mirrored_horizon(scan: StackScan, maps, trail: np.ndarray, centre, ra
                                                           org)
     o_centre, o_radius, o_score = predicted or search_circle(
         outer, centre, 0.15 * radius, 1.25 * radius, o_hi, maps[0][0].shape)
-    o_below, _o_outside = horizon_fractions(scan, trail, o_centre + org, o_radius, f_px)
-    if clears_horizon(o_below):
+    o_below, o_outside = horizon_fractions(scan, trail, o_centre + org, o_radius, f_px)
+    if clears_horizon(o_below, n_frames) and holds_trail(o_outside):
         return o_centre, o_radius, o_score
     return centre, radius, score
 

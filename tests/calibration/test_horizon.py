@@ -99,3 +99,18 @@ def test_rim_of_horizon_matches_a_traced_sphere(f_mm, offset, tol):
     c, r = rim_of_horizon(scan, np.array([hu, hv]), hr, f_px)
     assert abs(r - rr) <= tol * rr
     assert np.hypot(c[0] - ru, c[1] - rv) <= tol * rr
+
+
+def test_one_stray_frame_is_allowed_where_the_rim_outside_holds_it():
+    """A relief's glint mirrored on the ring between horizon and rim is the only spot of
+    one frame: 1 of 39 frames outside the horizon circle still makes it a horizon, 2 do
+    not; the rim found outside must then hold every frame (a glass ball's second
+    highlight 2.5 r out keeps its inner circle), and may put that one frame's light below
+    the plane."""
+    from calibration.horizon import clears_horizon, holds_trail, is_mirrored_horizon
+
+    assert is_mirrored_horizon(0.5, 1 / 39, 39)
+    assert not is_mirrored_horizon(0.5, 2 / 39, 39)
+    assert not is_mirrored_horizon(0.1, 0.0, 39)
+    assert holds_trail(0.0) and not holds_trail(1 / 38)
+    assert clears_horizon(1 / 39, 39) and not clears_horizon(2 / 39, 39)

@@ -148,3 +148,39 @@ def test_rims_read_every_frame_where_the_scene_vouches_for_none(tmp_path_factory
           f"px; lights mean {err.mean():.3f}° max {err.max():.3f}°")
     assert np.median(shift_err) <= 0.4 and shift_err.max() <= 1.4
     assert err.mean() <= 0.45 and err.max() <= 2.3
+
+
+def _per_sphere_errors(res, t) -> np.ndarray:
+    """(S, N) each found sphere's light errors against the directions it truly sees, over
+    the lights at ≥ 10° elevation (as the stress benchmark scores them)."""
+    high = true_directions(t)[:, 2] >= np.sin(np.radians(10.0))
+    return np.stack([angle_deg(res.sphere_directions[k],
+                               np.array(true_sphere(t, s.center_px)["directions"]))[high]
+                     for k, s in enumerate(res.spheres)])
+
+
+def test_chrome_sphere_whose_horizon_holds_a_stray_glint(tmp_path_factory):
+    """Stress scene 2_34: four 60 px chrome spheres mirroring a relief under a near dome.
+    In one sphere's trail a single frame's only spot is the relief's glint mirrored on the
+    ring between horizon and rim (1.18 r out), so its horizon circle (r 20.6 for 30) did not
+    count as one; taken for the rim, its lights disagreed with the others' and the vet
+    dropped it: 3 of 4 spheres. One such frame is now allowed where the rim found further
+    out holds it. Measured: 4 spheres, circles within 0.08 px, lights 0.27–0.45° mean,
+    1.06° max per sphere."""
+    folder = scene(tmp_path_factory, size_px=(640, 640), lights=48, spheres=4,
+                   sphere_diameter_px=60.1, sphere_kind="chrome", material="multi",
+                   near_radius=3.12, ambient=0.02, mm_per_px=0.1709, relief_mm=1.75,
+                   sphere_reflections=True, seed=34)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    assert len(res.spheres) == 4
+    for s in res.spheres:
+        ts = true_sphere(t, s.center_px)
+        assert np.hypot(*np.subtract(s.center_px, ts["center_px"])) < 0.2
+        assert abs(s.radius_px - ts["radius_px"]) < 0.15
+    err = _per_sphere_errors(res, t)
+    print(f"2_34: per-sphere means {np.round(np.nanmean(err, axis=1), 3)}, max "
+          f"{np.nanmax(err):.3f}°")
+    assert np.nanmean(err, axis=1).max() <= 0.6 and np.nanmax(err) <= 1.5
+    assert res.model.chosen == "near"
+
