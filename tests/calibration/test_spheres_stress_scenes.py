@@ -3,6 +3,8 @@ once failed, each with its figures before and after the change that fixed it."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 from _scenes import angle_deg, light_error_deg, scene, true_directions, true_sphere, truth
 
@@ -184,3 +186,23 @@ def test_chrome_sphere_whose_horizon_holds_a_stray_glint(tmp_path_factory):
     assert np.nanmean(err, axis=1).max() <= 0.6 and np.nanmax(err) <= 1.5
     assert res.model.chosen == "near"
 
+
+def test_a_metal_facets_glints_are_not_a_second_sphere(tmp_path_factory, tmp_path):
+    """Stress scene 2_22: one 68 px black sphere beside a relief whose dark metal facet
+    draws a highlight trail and a circle (r 38.7, RMS 0.39 px). The two candidates' lights
+    disagree by 63° and their rays miss each other by 20° (median), so at most one is a
+    sphere; the facet's lights explain the relief's shading far worse (Lambertian residual
+    5.1 against 0.87 of the sphere's), and it is rejected. Before: both kept, near lights
+    triangulated from a glint, the facet's lights 64° off."""
+    folder = scene(tmp_path_factory, size_px=(800, 600), lights=48, spheres=1,
+                   sphere_diameter_px=67.9, material="multi", near_radius=5.66,
+                   mm_per_px=0.0363, relief_mm=1.95, seed=22)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions(), out=tmp_path / "cal",
+                    report=False)
+    doc = json.loads((tmp_path / "cal" / "calibration.json").read_text())
+    assert len(doc["spheres"]) == 1
+    assert any("shading" in r["reason"] for r in doc["rejected_candidates"])
+    err = _per_sphere_errors(res, t)
+    print(f"2_22: lights mean {np.nanmean(err):.3f}° max {np.nanmax(err):.3f}°")
+    assert np.nanmean(err) <= 0.3 and np.nanmax(err) <= 0.6

@@ -79,3 +79,79 @@ def test_below_the_plane_rejects_nothing_without_a_plausible_sphere():
     assert vet_candidates(alone[None])[0].tolist() == [True]
     keep, _ = vet_candidates(np.stack([_below_in(d, 0.1, rng), _below_in(d, 0.4, rng)]))
     assert keep.all()  # 10 % below is not "none": no sphere to judge the other by
+
+
+def _near_dome(rng, separation_px=600.0, radius_px=700.0, n=48):
+    """Two spheres under a near dome (radius ~1.2× their separation): their rays' origins
+    and directions (2, n, 3), which differ by tens of degrees yet meet at the LEDs."""
+    az = rng.uniform(0, 2 * np.pi, n)
+    el = np.radians(rng.uniform(15, 85, n))
+    leds = radius_px * np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az),
+                                        np.sin(el)])
+    origins = np.stack([np.broadcast_to([x, 0.0, 40.0], (n, 3))
+                        for x in (-separation_px / 2, separation_px / 2)])
+    d = leds[None] - origins
+    d /= np.linalg.norm(d, axis=2, keepdims=True)
+    return origins, np.stack([_noisy(d[0], 0.3, rng), _noisy(d[1], 0.3, rng)])
+
+
+def _random_upper(rng, n):
+    v = rng.normal(size=(n, 3))
+    v[:, 2] = np.abs(v[:, 2]) + 0.3
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def test_near_dome_spheres_whose_rays_meet_are_kept_beside_a_glint():
+    """Under a dome this near the two spheres' directions differ by more than the angle
+    rule allows, so without their rays no two candidates agree and nothing is rejected;
+    their rays meet at the LEDs (within 0.5°), the glint's miss by far more than
+    MEET_DEG, and it alone goes."""
+    from calibration.vet import MEET_DEG, pairwise_meet_deg
+
+    rng = np.random.default_rng(7)
+    origins, dirs = _near_dome(rng)
+    n = dirs.shape[1]
+    glint_o = np.broadcast_to([0.0, 250.0, 30.0], (1, n, 3))
+    all_o = np.concatenate([origins, glint_o])
+    all_d = np.concatenate([dirs, _random_upper(rng, n)[None]])
+    med, _ = pairwise_median_angle_deg(all_d)
+    assert med[0, 1] > 25.0
+    meet = pairwise_meet_deg(all_o, all_d)
+    assert meet[0, 1] < 0.5 and meet[0, 2] > 5 * MEET_DEG and meet[1, 2] > 5 * MEET_DEG
+    assert vet_candidates(all_d)[0].all()
+    keep, reasons = vet_candidates(all_d, origins=all_o)
+    assert keep.tolist() == [True, True, False]
+    assert "rays miss theirs" in reasons[2]
+
+
+def _lambertian_stack(lights, rng, size=(48, 64)):
+    """(N, h, w) linear images of a matte relief (random smooth normals, albedo 0.5–1)."""
+    import cv2
+
+    h, w = size
+    slope = np.stack([cv2.GaussianBlur(rng.normal(0, 1.5, size), (0, 0), 3) for _ in "xy"])
+    nrm = np.dstack([-slope[0], -slope[1], np.ones(size)])
+    nrm /= np.linalg.norm(nrm, axis=2, keepdims=True)
+    albedo = rng.uniform(0.5, 1.0, size)
+    return np.clip(np.einsum("nk,hwk->nhw", lights, nrm), 0, None) * albedo
+
+
+def test_the_candidate_whose_lights_explain_the_shading_is_kept():
+    """A sphere and a glossy facet's glints (no two agree, and their rays miss): the
+    sphere's lights explain the relief's shading, the glint's do not, and the glint goes.
+    Where the shading cannot tell the two apart, both are kept."""
+    from calibration.vet import SHADING_RATIO, shading_residuals
+
+    rng = np.random.default_rng(8)
+    true = synthrti_ring_directions()
+    stack = _lambertian_stack(true, rng)
+    glint = _random_upper(rng, len(true))
+    dirs = np.stack([_noisy(true, 0.3, rng), glint])
+    discs = [(5.0, 5.0, 4.0), (55.0, 40.0, 5.0)]
+    sh = shading_residuals(stack, discs, dirs)
+    assert sh[0] < 0.02 and sh[0] <= 0.1 * sh[1]
+    keep, reasons = vet_candidates(dirs, shading=sh)
+    assert keep.tolist() == [True, False]
+    assert "shading" in reasons[1]
+    keep, _ = vet_candidates(dirs, shading=np.array([1.0, 1.0 / SHADING_RATIO - 0.1]))
+    assert keep.all()
