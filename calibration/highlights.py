@@ -70,13 +70,13 @@ def locate_highlight(y: np.ndarray, disc: np.ndarray, *, saturated_level: float,
     thr = saturated_level if sat else b + 0.5 * (p - b)
     mask = (ym >= thr).astype(np.uint8)
     n, lab, stats, _c = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    rim = cv2.erode(disc.astype(np.uint8), _DILATE, borderValue=0)
     if sat:
-        k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        k = _largest_clipped(lab, stats, rim)
     else:
         iv, iu = np.unravel_index(np.argmax(ym), ym.shape)
         k = int(lab[iv, iu])
     blob = (lab == k).astype(np.uint8)
-    rim = cv2.erode(disc.astype(np.uint8), _DILATE, borderValue=0)
     on_rim = bool(np.any(blob & (1 - rim)))
     # (Y − b)-weighted centroid over the blob grown by 2 px; for a clipped blob the weights
     # saturate at the clipping level, so the partly covered border pixels still place it
@@ -100,6 +100,23 @@ def locate_highlight(y: np.ndarray, disc: np.ndarray, *, saturated_level: float,
         sigma = float(noise * np.sqrt(d2.sum()) / sw) + 0.03
     return {"position": (cu, cv), "saturated": sat, "sigma": sigma, "spread": spread,
             "peak": p, "on_rim": on_rim}
+
+
+def _largest_clipped(labels: np.ndarray, stats: np.ndarray, inner: np.ndarray) -> int:
+    """The label of the clipped blob that is the highlight: the largest, unless it reaches
+    the search disc's boundary (outside ``inner``) while a blob of at least 2 px lies
+    wholly inside it; then the largest of those. A bright background that clips beyond the
+    rim leaks into the disc from its edge (a black sphere on gold, searched 1.8 px off its
+    place: a 5773 px blob at the boundary beside the LED's 9 px one, the light 86° off);
+    an LED's highlight at the boundary (a grazing light) is then the only one."""
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    k = 1 + int(np.argmax(areas))
+    touching = np.unique(labels[(inner == 0) & (labels > 0)])
+    if k in touching:
+        inside = [j for j in range(1, len(stats)) if j not in touching and areas[j - 1] >= 2]
+        if inside:
+            k = max(inside, key=lambda j: areas[j - 1])
+    return k
 
 
 def find_highlights(scan: StackScan, sphere: Sphere, *, max_tilt_deg: float = 50.0,

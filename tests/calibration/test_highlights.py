@@ -37,6 +37,25 @@ def test_clipped_spot_is_flagged_and_still_centred():
     assert np.hypot(r["position"][0] - c[0], r["position"][1] - c[1]) < 0.1
 
 
+def test_clipped_background_leaking_in_at_the_edge_is_not_the_highlight():
+    """A bright background that clips beyond the rim, reached by a search disc a little off
+    its place, is a clipped blob many times the LED's, at the disc's edge: the LED's small
+    clipped spot inside is the highlight. An LED's own clipped spot at the edge (a grazing
+    light), with nothing clipped inside, is still taken."""
+    c = (30.4, 44.6)
+    y, disc = _spot(c, 1.5, 3.0)
+    v, u = np.mgrid[0:81, 0:81]
+    y[np.hypot(u - 40, v - 40) >= 36.5] = 1.0     # the clipped background
+    y = np.minimum(y, 1.0)
+    r = locate_highlight(y, disc, saturated_level=0.98, shadow_level=0.02)
+    assert r["saturated"] and not r["on_rim"]
+    assert np.hypot(r["position"][0] - c[0], r["position"][1] - c[1]) < 0.15
+    edge = (40.0 + 37.0, 40.0)
+    y, disc = _spot(edge, 2.0, 3.0)
+    r = locate_highlight(np.minimum(y, 1.0), disc, saturated_level=0.98, shadow_level=0.02)
+    assert r["on_rim"] and abs(r["position"][1] - 40.0) < 0.2 and r["position"][0] > 74.0
+
+
 def test_no_spot_means_in_shadow():
     y, disc = _spot((40, 40), 2.0, 0.0)
     r = locate_highlight(y, disc, saturated_level=0.98, shadow_level=0.02)
