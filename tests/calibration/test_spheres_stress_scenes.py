@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 from _scenes import angle_deg, light_error_deg, scene, true_directions, true_sphere, truth
 
 from calibration.entry import CalibrationOptions, calibrate
@@ -109,7 +110,8 @@ def test_pinhole_cone_read_on_the_registered_stack(tmp_path_factory):
     (31° off axis), drifting up to 5.5 px. Its highlights were right (0.04 px median), but
     its rim cone was fitted on the unregistered stack, whose smeared rim put the cone's axis
     1.6 px off: lights 9.26° / 12.9° mean / max at ≥ 10° elevation. Read on the stack
-    registered by the drift in use: measured 0.83° / 1.76°."""
+    registered by the drift in use: 0.83° / 1.76°; with one Fresnel offset for the whole
+    rim (see the 2_36 test), measured 0.57° / 1.38°."""
     folder = scene(tmp_path_factory, size_px=(800, 600), lights="49", spheres=1,
                    sphere_diameter_px=35.0, material="plaster", drift_px=5.49, focal_mm=35.0,
                    led_spread_pct=10.0, ambient=0.02, mm_per_px=0.065, relief_mm=1.14,
@@ -206,3 +208,24 @@ def test_a_metal_facets_glints_are_not_a_second_sphere(tmp_path_factory, tmp_pat
     err = _per_sphere_errors(res, t)
     print(f"2_22: lights mean {np.nanmean(err):.3f}° max {np.nanmax(err):.3f}°")
     assert np.nanmean(err) <= 0.3 and np.nanmax(err) <= 0.6
+
+
+@pytest.mark.slow
+def test_glossy_corner_sphere_cone_read_with_one_fresnel_offset(tmp_path_factory):
+    """Stress scene 2_36: one 45 px glossy black sphere mirroring a wood relief, 33 px from
+    a corner of the frame, 105 mm lens, near lights, drifting 0.8 px. Its rim is a Fresnel
+    ramp; read ray by ray, the ramps on the corner's side (which mirror plane far off or past
+    the frame's edge) put the cone's axis 0.2 px off and its half-angle 1.5 % large: lights
+    1.34° / 2.38° mean / max. With one offset for the whole rim beyond its steepest edge:
+    measured 0.29° / 0.70°."""
+    folder = scene(tmp_path_factory, size_px=(640, 640), lights=48, spheres=1,
+                   sphere_diameter_px=44.7, material="wood", near_radius=5.68, drift_px=0.82,
+                   focal_mm=105.0, mm_per_px=0.0512, relief_mm=1.96, sphere_reflections=True,
+                   seed=36)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    assert len(res.spheres) == 1 and res.spheres[0].rim == "fresnel"
+    err = _per_sphere_errors(res, t)
+    print(f"2_36 glossy corner sphere: lights mean {np.nanmean(err):.3f}° max "
+          f"{np.nanmax(err):.3f}°")
+    assert np.nanmean(err) <= 0.5 and np.nanmax(err) <= 1.2
