@@ -228,7 +228,7 @@ def test_marble_default_options_calibrate_every_frame(marble):
     scene not Lambertian enough (median match 0.20) and the rims' decision stands: 12 frames
     shifted, up to 7.7 px. The stack does drift: registered by those shifts the rim fits with
     RMS 1.65 px instead of 2.80 px, and the sphere is refitted there. Relight measured every
-    frame against one fixed circle with the orthographic camera, hence 2.27° mean against
+    frame against one fixed circle with the orthographic camera, hence 2.21° mean against
     its directions (2.8° orthographic, 1.16° orthographic without the drift correction)."""
     res = calibrate(marble, CalibrationOptions())
     assert len(res.spheres) == 1
