@@ -313,7 +313,7 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     rejected = []
     if not opt.spheres and len(spheres) > 1:
         spheres, all_hl, (dirs, unc, normals), rejected = drop_rejected(
-            spheres, all_hl, [dirs, unc, normals], dirs, normals, scan)
+            spheres, all_hl, [dirs, unc, normals], dirs, normals=normals, scan=scan)
         s_count = len(spheres)
         if rejected:
             steps.append(Step("vet_spheres", True, rejection_summary(rejected), tick()))

@@ -181,6 +181,32 @@ def fresnel_edge_points(image: np.ndarray, center_px, radius_px: float, *,
     return pts[inner], sigma
 
 
+def fresnel_shifted_points(image: np.ndarray, center_px, radius_px: float,
+                           points_px: np.ndarray, *, exclude: np.ndarray | None = None
+                           ) -> np.ndarray | None:
+    """Steepest-edge rim points moved out along their rays from ``center_px`` by one
+    offset: the median over the rays of where :func:`fresnel_edge_points` puts the
+    silhouette beyond them. None where fewer than half the rays are read.
+
+    The model's offset is the same all round the rim; read ray by ray, a ramp whose end is
+    not the brightness beside the sphere (it mirrors plane far off, or past the frame's
+    edge) moves that side's reading, not the rim (sweep scene 2_36, a 45 px glossy sphere
+    in a corner under a 105 mm lens: its cone's axis 0.2 px and half-angle 1.5 % off ray by
+    ray, 0.05 px and 0.5 % so)."""
+    c = np.asarray(center_px, np.float64)
+    d = np.asarray(points_px, np.float64) - c
+    rho, ang = np.hypot(d[:, 0], d[:, 1]), np.arctan2(d[:, 1], d[:, 0])
+    found, _sigma = fresnel_edge_points(image, c, radius_px, angles_rad=ang,
+                                        ray_radii_px=rho, exclude=exclude)
+    if len(found) < len(d) // 2:
+        return None
+    f = found - c
+    order = np.argsort(ang)
+    beyond = np.hypot(f[:, 0], f[:, 1]) - np.interp(np.arctan2(f[:, 1], f[:, 0]), ang[order],
+                                                    rho[order], period=2 * np.pi)
+    return c + d * (1.0 + float(np.median(beyond)) / rho)[:, None]
+
+
 def _ray_minima(res: np.ndarray) -> tuple[np.ndarray, ...]:
     """Each ray's least residual over the candidate radii, between the grid's nodes: the
     node k, the offset (in steps, |δ| ≤ 1), the value of the parabola through k − 1, k,

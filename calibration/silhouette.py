@@ -16,7 +16,7 @@ from scipy.optimize import least_squares
 
 from calibration.circle import radial_edge_points
 from calibration.reflection import pixel_rays
-from calibration.rim_profile import fresnel_edge_points, rim_model
+from calibration.rim_profile import fresnel_shifted_points, rim_model
 from calibration.scan import StackScan, registered_view
 from calibration.spheres import Sphere, crop_box, prefer_silhouette, rim_images
 from rtiacq.core.geometry import image_centre_px
@@ -93,7 +93,8 @@ def _cone_on(img: np.ndarray, excl, c, sphere: Sphere, origin, search: float,
     the radius, then again near the rim each cone predicts (±15 %) until the cone settles,
     and a last time ±4 %, so that a strongly elongated rim (a wide lens's corner) is
     followed past the first search. For a sphere whose circle was fitted through a Fresnel
-    ramp, the rays are read under that model where this image's rim is one."""
+    ramp, the rim is moved out by that model's one offset where this image's rim is one
+    (:func:`~calibration.rim_profile.fresnel_shifted_points`)."""
     r = sphere.radius_px
     pts, _strength = radial_edge_points(img, c, r, n_rays=n_rays, search=search,
                                         exclude=excl)
@@ -123,32 +124,11 @@ def _cone_on(img: np.ndarray, excl, c, sphere: Sphere, origin, search: float,
         pts = found
         cone = fit_cone(pts + origin, size_px, f_px, cone.axis_px, r)
     if sphere.rim == "fresnel" and rim_model(img, c, r, exclude=excl).model == "fresnel":
-        pts = fresnel_shifted(img, c, r, pts, excl)
+        pts = fresnel_shifted_points(img, c, r, pts, exclude=excl)
         if pts is None:
             return None
         cone = fit_cone(pts + origin, size_px, f_px, cone.axis_px, r)
     return cone
-
-
-def fresnel_shifted(img: np.ndarray, c, r: float, pts: np.ndarray, excl) -> np.ndarray | None:
-    """Steepest-edge rim points moved out along their rays from ``c`` by the median over
-    the rays of where the Fresnel ramp puts the silhouette beyond them
-    (:func:`fresnel_edge_points`); None where too few rays are read. One offset for the
-    whole rim, as the model has it: a ramp whose end is not the brightness beside the
-    sphere on one side (a mirrored plane far off, or past the frame's edge) moves that
-    side's reading, not the rim (sweep scene 2_36, 45 px glossy sphere in a corner: axis
-    0.2 px and half-angle 1.5 % off read ray by ray, 0.05 px and 0.5 % from the edge)."""
-    d = pts - np.asarray(c)
-    rho, ang = np.hypot(d[:, 0], d[:, 1]), np.arctan2(d[:, 1], d[:, 0])
-    found, _sigma = fresnel_edge_points(img, c, r, angles_rad=ang, ray_radii_px=rho,
-                                        exclude=excl)
-    if len(found) < len(pts) // 2:
-        return None
-    f = found - np.asarray(c)
-    order = np.argsort(ang)
-    beyond = np.hypot(f[:, 0], f[:, 1]) - np.interp(np.arctan2(f[:, 1], f[:, 0]), ang[order],
-                                                    rho[order], period=2 * np.pi)
-    return pts + d / rho[:, None] * float(np.median(beyond))
 
 
 def sphere_cone(scan: StackScan, sphere: Sphere, f_px: float, *,

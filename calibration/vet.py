@@ -218,7 +218,7 @@ def vet_candidates(directions: np.ndarray, *, origins: np.ndarray | None = None,
 
 
 def drop_rejected(spheres: list, highlights: list, arrays: list[np.ndarray],
-                  directions: np.ndarray, normals: np.ndarray, scan: StackScan
+                  directions: np.ndarray, *, normals: np.ndarray, scan: StackScan
                   ) -> tuple[list, list, list[np.ndarray], list[Rejection]]:
     """Apply :func:`vet_candidates` to found spheres and everything indexed by sphere.
 

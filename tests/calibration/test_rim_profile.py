@@ -9,7 +9,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from calibration.circle import fit_circle, radial_edge_points
-from calibration.rim_profile import fresnel_edge_points, fresnel_rim, rim_model
+from calibration.rim_profile import (
+    fresnel_edge_points,
+    fresnel_rim,
+    fresnel_shifted_points,
+    rim_model,
+)
 
 CENTRE = (70.3, 68.8)
 
@@ -45,6 +50,21 @@ def test_fresnel_rim_is_found_where_the_steepest_edge_is_not(radius, sigma):
     assert abs(fit.radius_px - radius) <= 0.1
     assert np.hypot(fit.center_px[0] - CENTRE[0], fit.center_px[1] - CENTRE[1]) <= 0.05
     assert steep.radius_px - radius <= -0.25          # the bias this model removes
+
+
+@pytest.mark.parametrize(("radius", "sigma"), [(50.0, 0.7), (30.0, 1.0), (22.0, 0.8)])
+def test_steepest_edge_moved_out_by_one_fresnel_offset(radius, sigma):
+    """The steepest edge lies 0.14-0.43 px inside these discs; moved out along its rays by
+    one offset (the rays' median), it is the silhouette: measured radius errors +0.002,
+    −0.037 and −0.041 px, the centre where the edge's is."""
+    img = _disc(radius, sigma, ramp=True)
+    pts, _ = radial_edge_points(img, CENTRE, radius, search=0.05)
+    moved = fresnel_shifted_points(img, CENTRE, radius, pts)
+    step = np.hypot(*(moved - CENTRE).T) - np.hypot(*(pts - CENTRE).T)
+    assert np.ptp(step) < 1e-9 and step[0] > 0.05          # one offset, outwards
+    edge, fit = fit_circle(pts), fit_circle(moved)
+    assert abs(fit.radius_px - radius) <= 0.06 and edge.radius_px - radius <= -0.1
+    assert np.hypot(*np.subtract(fit.center_px, edge.center_px)) < 1e-6
 
 
 def test_a_step_rim_stays_the_steepest_edge():
