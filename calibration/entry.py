@@ -25,6 +25,7 @@ from calibration.near import (
     affine_lightfield,
     lp_directions_from_positions,
     near_field,
+    rays_meet_deg,
 )
 from calibration.per_sphere import search_tilt_deg, sphere_directions, sphere_highlights
 from calibration.register import warps_from_shifts
@@ -358,7 +359,8 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         raise CalibrationError(f"--light-model {requested} needs at least "
                                f"{2 if requested == 'near' else 3} spheres; {s_count} found",
                                hint="use --light-model directional")
-    model = choose_light_model(dirs, unc, requested=requested)
+    model = choose_light_model(dirs, unc, requested=requested, meet_deg=rays_meet_deg(
+        spheres, normals, dirs, scan.size_px) if s_count > 1 else None)
     steps.append(Step("light_model", True, f"{model.chosen}: {model.reason}", tick()))
     no_light = [names[i] for i in range(n) if not np.isfinite(fused.directions[i, 0])]
     disagreement = worst_frames(names, dirs, unc, fused, flags)

@@ -72,14 +72,26 @@ class ModelChoice:
     ratio: float | None
 
 
+#: near lights need the spheres' rays to meet this many times closer than their
+#: directions agree (median over frames): near sweep scenes 78-490×; directional ones whose
+#: spheres disagree by a bias of their fits, 0.5-3.9× (four chrome spheres in the corners
+#: under an 85 mm lens: 2.1° apart, 4.2× their spread, their rays 2.1° apart at the
+#: nearest point); the real coin's glass balls 2.6×
+MEET_RATIO = 5.0
+
+
 def choose_light_model(directions: np.ndarray, uncertainty_deg: np.ndarray, *,
                        requested: str = "auto", ratio_threshold: float = 4.0,
-                       min_disagreement_deg: float = 0.3) -> ModelChoice:
+                       min_disagreement_deg: float = 0.3,
+                       meet_deg: float | None = None) -> ModelChoice:
     """Directional when the spheres agree within their uncertainties, else near.
 
     For every frame seen by two or more spheres the largest pairwise angle is compared with
     ``sqrt(σ_a² + σ_b²)``; near is chosen when the median ratio exceeds ``ratio_threshold``
-    and the median disagreement exceeds ``min_disagreement_deg``.
+    and the median disagreement exceeds ``min_disagreement_deg``, and, given ``meet_deg``
+    (how closely the rays meet: :func:`calibration.near.rays_meet_deg`), where that is at
+    most the disagreement over :data:`MEET_RATIO`: parallax makes the rays meet at the
+    LEDs, a bias of the spheres' fits does not.
     """
     d = np.asarray(directions, dtype=np.float64)
     sig = np.asarray(uncertainty_deg, dtype=np.float64)
@@ -111,9 +123,17 @@ def choose_light_model(directions: np.ndarray, uncertainty_deg: np.ndarray, *,
                f"no light seen by two of the {s_count} spheres")
         return ModelChoice("directional", f"{why}: one direction per frame, no parallax to "
                            "measure", None, None)
+    if (med_r > ratio_threshold and med_d > min_disagreement_deg and meet_deg is not None
+            and meet_deg * MEET_RATIO > med_d):
+        return ModelChoice("directional", f"the spheres disagree by {med_d:.2f}° (median over "
+                           f"frames, {med_r:.1f}× their expected spread), but their rays meet "
+                           f"no closer ({meet_deg:.2f}° median at the point nearest them, more "
+                           f"than 1/{MEET_RATIO:g} of it): a bias of the spheres' fits, not "
+                           f"parallax; the lights are taken as far", med_d, med_r)
     if med_r > ratio_threshold and med_d > min_disagreement_deg:
+        met = "" if meet_deg is None else f", and their rays meet within {meet_deg:.2f}°"
         return ModelChoice("near", f"the spheres disagree by {med_d:.2f}° (median over frames), "
-                           f"{med_r:.1f}× their expected spread: the lights are near; 3D "
+                           f"{med_r:.1f}× their expected spread{met}: the lights are near; 3D "
                            f"positions by ray intersection", med_d, med_r)
     return ModelChoice("directional", f"the spheres agree within their uncertainties "
                        f"({med_d:.2f}° median disagreement, {med_r:.1f}× the expected "

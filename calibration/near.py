@@ -35,6 +35,22 @@ def reflection_points_px(center_px, radius_px: float, normals: np.ndarray,
     return c[None, :] + radius_px * np.asarray(normals, dtype=np.float64)
 
 
+def ray_origins(spheres, normals: np.ndarray, size_px: tuple[int, int]) -> np.ndarray:
+    """(S, N, 3) px where each sphere's ray to each frame's light leaves it: the highlight's
+    reflection point (:func:`reflection_points_px`) for the normals (S, N, 3)."""
+    return np.stack([reflection_points_px(s.center_px, s.radius_px, normals[k], size_px)
+                     for k, s in enumerate(spheres)])
+
+
+def rays_meet_deg(spheres, normals: np.ndarray, directions: np.ndarray,
+                  size_px: tuple[int, int]) -> float | None:
+    """How closely the spheres' rays to each light meet: the median over the frames seen
+    by two or more spheres of the rays' RMS angle to the point nearest them all
+    (:func:`intersect_rays`), degrees; None where no frame is seen twice."""
+    res = intersect_rays(ray_origins(spheres, normals, size_px), directions).residual_deg
+    return float(np.nanmedian(res)) if np.isfinite(res).any() else None
+
+
 def intersect_rays(origins: np.ndarray, directions: np.ndarray) -> Positions:
     """Point nearest to S rays for each of N lights.
 
@@ -146,9 +162,7 @@ def near_field(spheres, normals: np.ndarray, directions: np.ndarray, fused: np.n
     distance, an unlit one the zenith (its field is never used). Returns (Positions,
     LightField).
     """
-    origins = np.stack([reflection_points_px(s.center_px, s.radius_px, normals[k], size_px)
-                        for k, s in enumerate(spheres)])
-    positions = intersect_rays(origins, directions)
+    positions = intersect_rays(ray_origins(spheres, normals, size_px), directions)
     ok = np.isfinite(positions.positions_px[:, 0])
     lit = np.isfinite(fused[:, 0])
     fill = positions.positions_px.copy()

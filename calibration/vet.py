@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from calibration.horizon import below_horizon
-from calibration.near import intersect_rays, reflection_points_px
+from calibration.near import intersect_rays, ray_origins
 from calibration.scan import StackScan
 from calibration.spheres import renumber
 from rtiacq.core.geometry import angle_between_deg
@@ -81,7 +81,7 @@ def pairwise_meet_deg(origins: np.ndarray, directions: np.ndarray) -> np.ndarray
     degrees; NaN with fewer than 3 common frames.
 
     ``origins``: (S, N, 3) where each ray leaves its sphere (the highlight's reflection
-    point, :func:`calibration.near.reflection_points_px`); ``directions``: (S, N, 3).
+    point, :func:`calibration.near.ray_origins`); ``directions``: (S, N, 3).
     """
     s_count = len(directions)
     meet = np.full((s_count, s_count), np.nan)
@@ -226,8 +226,7 @@ def drop_rejected(spheres: list, highlights: list, arrays: list[np.ndarray],
     the same way; the kept spheres and their highlights are renumbered 1..K. ``normals``
     (S, N, 3) place each ray on its sphere; ``scan``'s reduced stack gives the shading.
     """
-    origins = np.stack([reflection_points_px(s.center_px, s.radius_px, normals[k],
-                                             scan.size_px) for k, s in enumerate(spheres)])
+    origins = ray_origins(spheres, normals, scan.size_px)
     discs = [((s.center_px[0] - scan.offset_px) / scan.scale,
               (s.center_px[1] - scan.offset_px) / scan.scale, s.radius_px / scan.scale)
              for s in spheres]

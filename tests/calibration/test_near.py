@@ -84,3 +84,19 @@ def test_model_choice_from_disagreement(spread_deg, expect):
     assert m.chosen == expect
     assert ("lights are near" in m.reason) == (expect == "near")
     assert m.disagreement_deg is not None and m.ratio is not None
+
+
+def test_spheres_that_disagree_but_whose_rays_do_not_meet_are_not_near():
+    """A disagreement beyond the spheres' spread is parallax only where their rays meet at
+    the LEDs far more closely than the directions agree (MEET_RATIO)."""
+    from calibration.lights import MEET_RATIO
+
+    rng = np.random.default_rng(3)
+    base = _unit(rng.normal(0, 1, (30, 3)) + [0, 0, 2.5])
+    d = np.stack([_unit(base + rng.normal(0, np.radians(0.1), base.shape)),
+                  _unit(base + [np.radians(3.0), 0, 0])])
+    sig = np.full((2, 30), 0.15)
+    near = choose_light_model(d, sig, meet_deg=0.1)
+    assert near.chosen == "near" and "rays meet within 0.10°" in near.reason
+    far = choose_light_model(d, sig, meet_deg=1.2 * near.disagreement_deg / MEET_RATIO)
+    assert far.chosen == "directional" and "not parallax" in far.reason

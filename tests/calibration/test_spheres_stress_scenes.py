@@ -12,12 +12,15 @@ from _scenes import angle_deg, light_error_deg, scene, true_directions, true_sph
 from calibration.entry import CalibrationOptions, calibrate
 
 
-def _light_errors(tmp_path_factory, *, centre_px: float, radius_px: float, **cfg):
+def _light_errors(tmp_path_factory, *, centre_px: float, radius_px: float,
+                  model: str | None = None, **cfg):
     """Calibrate the scene ``cfg``; check that every sphere was found within ``centre_px``
-    and ``radius_px`` of the truth and nothing else; the fused lights' errors (deg)."""
+    and ``radius_px`` of the truth and nothing else (and the light ``model``, if given);
+    the fused lights' errors (deg)."""
     folder = scene(tmp_path_factory, **cfg)
     t = truth(folder)
     res = calibrate(folder / "frames", CalibrationOptions())
+    assert model is None or res.model.chosen == model, res.model.reason
     assert len(res.spheres) == cfg["spheres"]
     for s in res.spheres:
         ts = true_sphere(t, s.center_px)
@@ -47,8 +50,12 @@ def test_chrome_spheres_off_axis_under_a_pinhole(tmp_path_factory):
     for 25.8 px) and the search outside it ran along the horizon's edge: lights 23.3° /
     43.3° mean / max per sphere. With the rim where the camera model puts it outside the
     horizon: measured 1.06° / 2.37° per sphere, fused 0.45° / 0.89°; the rims are faint
-    against the plane they mirror, and their fits come out 1.1–1.5 px large."""
-    err = _light_errors(tmp_path_factory, centre_px=1.0, radius_px=2.0, size_px=(640, 640),
+    against the plane they mirror, and their fits come out 1.1–1.5 px large. Those fits
+    make the spheres disagree by 2.1° (4.2× their spread), which took the lights for near;
+    their rays miss each other by as much (2.1° at the point nearest them), so they are
+    directional, as they are."""
+    err = _light_errors(tmp_path_factory, centre_px=1.0, radius_px=2.0, model="directional",
+                        size_px=(640, 640),
                         lights=36, spheres=4, sphere_diameter_px=52.4, sphere_kind="chrome",
                         material="wood", vignetting=True, focal_mm=85.0, led_spread_pct=10.0,
                         ambient=0.02, mm_per_px=0.1719, relief_mm=3.72, seed=6,
