@@ -312,10 +312,15 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
                                            cones=sphere_cones(scan, spheres, f_px, cache=cones,
                                                               shifts_px=rims_px))
     rejected = []
-    if not opt.spheres and len(spheres) > 1:
+    if not opt.spheres:
         spheres, all_hl, (dirs, unc, normals), rejected = drop_rejected(
             spheres, all_hl, [dirs, unc, normals], dirs, normals=normals, scan=scan)
         s_count = len(spheres)
+        if not spheres:
+            raise CalibrationError(
+                f"no reflective sphere found in the {n} frames: "
+                f"{rejection_summary(rejected)}",
+                hint="pass --spheres SPHERES.json or a .relight project")
         if rejected:
             steps.append(Step("vet_spheres", True, rejection_summary(rejected), tick()))
     n_found = int(np.isfinite(dirs[..., 0]).sum())

@@ -38,6 +38,10 @@ class Rejection:
 _BELOW_MANY = 0.2
 _BELOW_NONE = 0.02
 
+#: a candidate, even alone, needs a highlight in at least this share of the frames: every
+#: sphere of the 40 sweep scenes, the real coin's and the marble's show one in all of them;
+#: a clay relief's vein crossing (RealRTI item7, no sphere in the frame) in 12 of 48
+MIN_LIT_SHARE = 0.5
 #: two candidates' rays meet when the median over frames of the angle between each ray and
 #: the direction to the point nearest both is at most this (deg). Measured: real spheres
 #: under near domes 0.07-0.13 (33.7° apart at radius 1.75× the field width); a sphere and
@@ -141,7 +145,7 @@ def vet_candidates(directions: np.ndarray, *, origins: np.ndarray | None = None,
         candidates agree, the one whose lights explain the shading markedly better
         (:data:`SHADING_RATIO`) is kept and the others rejected.
     min_coverage : a candidate must have a highlight in at least this fraction of the frames
-        of the best-covered candidate.
+        of the best-covered candidate (and in :data:`MIN_LIT_SHARE` of all frames).
     agree_deg : two candidates agree when the median angle between their directions over
         common frames is at most this. Spheres far apart under a near dome (radius 3× the
         field width) differ by up to ~20°; a glossy object's glints by tens of degrees.
@@ -160,10 +164,11 @@ def vet_candidates(directions: np.ndarray, *, origins: np.ndarray | None = None,
     valid = np.all(np.isfinite(d), axis=2).sum(axis=1)
     best = int(valid.max())
     for k in range(s_count):
-        if valid[k] < max(3, min_coverage * best):
+        if valid[k] < max(3, min_coverage * best, MIN_LIT_SHARE * n):
             keep[k] = False
+            than = "" if valid[k] == best else f"; best candidate {best}"
             reasons[k] = (f"a highlight in only {valid[k]} of {n} frames (a sphere shows one "
-                          f"in nearly every lit frame; best candidate {best})")
+                          f"in nearly every lit frame{than})")
     # a light below the base plane is no dome's: a candidate that puts many there, beside
     # one that puts (almost) none, is a circle on the object (a 25 px ring in a relief put
     # 46 % of its frames 5° or more below, lights 87° off)

@@ -48,6 +48,18 @@ def test_no_sphere_found_hints_spheres(tmp_path, capsys):
     _nothing_written(out)
 
 
+def test_a_real_relief_without_a_sphere_is_said_so(shared_data, tmp_path, capsys):
+    """RealRTI item7 (a clay leaf, cropped: no sphere in the frame). A vein crossing drew a
+    trail and a circle (r 16) with a highlight in 11 of 48 frames, and was calibrated as a
+    sphere; every real sphere measured shows one in all frames (MIN_LIT_SHARE)."""
+    out = tmp_path / "cal"
+    rc, err = _run(capsys, shared_data / "realrti" / "item7", "--out", out)
+    assert rc == 2 and len(err) == 1
+    assert "no reflective sphere found" in err[0] and "11 of 48 frames" in err[0]
+    assert "--spheres" in err[0]
+    _nothing_written(out)
+
+
 def test_frames_of_different_sizes(tmp_path, capsys):
     src = _frames(tmp_path / "in", n=3, size=(160, 120))
     _frames(src, n=0)

@@ -155,3 +155,20 @@ def test_the_candidate_whose_lights_explain_the_shading_is_kept():
     assert "shading" in reasons[1]
     keep, _ = vet_candidates(dirs, shading=np.array([1.0, 1.0 / SHADING_RATIO - 0.1]))
     assert keep.all()
+
+
+def test_a_lone_candidate_lit_in_few_frames_is_rejected():
+    """Alone, there is no other candidate to compare coverage with: a highlight in fewer
+    than MIN_LIT_SHARE of all frames is not a sphere's (a relief's vein crossing: 11 of 48)."""
+    from calibration.vet import MIN_LIT_SHARE
+
+    rng = np.random.default_rng(9)
+    d = _noisy(synthrti_ring_directions(), 0.3, rng)
+    n = len(d)
+    few = d.copy()
+    few[int(MIN_LIT_SHARE * n) - 1:] = np.nan
+    keep, reasons = vet_candidates(few[None])
+    assert keep.tolist() == [False] and "best candidate" not in reasons[0]
+    most = d.copy()
+    most[int(np.ceil(MIN_LIT_SHARE * n)) + 1:] = np.nan
+    assert vet_candidates(most[None])[0].tolist() == [True]
