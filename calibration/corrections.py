@@ -55,7 +55,7 @@ def auto_white(scan: StackScan, spheres: list[Sphere], finder) -> list[tuple]:
     vv, uu = np.mgrid[0:h, 0:w]
     excl = np.zeros((h, w), bool)
     for s in spheres:
-        c = (np.asarray(s.center_px) - scan.offset_px) / scan.scale
+        c = scan.to_reduced(s.center_px)
         excl |= np.hypot(uu - c[0], vv - c[1]) <= 1.2 * s.radius_px / scan.scale
     out = []
     for u0, v0, rw, rh in finder(mean, exclude=excl):

@@ -23,9 +23,9 @@ from calibration.lights import FusedLights, ModelChoice, choose_light_model, fus
 from calibration.near import (
     Positions,
     affine_lightfield,
+    light_rays,
     lp_directions_from_positions,
     near_field,
-    rays_meet_deg,
 )
 from calibration.per_sphere import search_tilt_deg, sphere_directions, sphere_highlights
 from calibration.register import warps_from_shifts
@@ -364,8 +364,9 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
         raise CalibrationError(f"--light-model {requested} needs at least "
                                f"{2 if requested == 'near' else 3} spheres; {s_count} found",
                                hint="use --light-model directional")
-    model = choose_light_model(dirs, unc, requested=requested, meet_deg=rays_meet_deg(
-        spheres, normals, dirs, scan.size_px) if s_count > 1 else None)
+    rays = light_rays(spheres, normals, dirs, scan.size_px) if s_count > 1 else None
+    model = choose_light_model(dirs, unc, requested=requested,
+                               meet_deg=None if rays is None else rays.median_residual_deg)
     steps.append(Step("light_model", True, f"{model.chosen}: {model.reason}", tick()))
     no_light = [names[i] for i in range(n) if not np.isfinite(fused.directions[i, 0])]
     disagreement = worst_frames(names, dirs, unc, fused, flags)
@@ -377,8 +378,8 @@ def _calibrate_in(mlic, opt: CalibrationOptions, pool, *, progress=None) -> Cali
     mm = opt.mm_per_px
     lit = np.isfinite(fused.directions[:, 0])
     if model.chosen == "near":
-        positions, lf = near_field(spheres, normals, dirs, fused.directions, names,
-                                    scan.size_px, opt.grid)
+        positions = rays
+        lf = near_field(positions, fused.directions, names, scan.size_px, opt.grid)
         ok = np.isfinite(positions.positions_px[:, 0])
         lp_dirs = np.full((n, 3), np.nan)
         lp_dirs[ok] = lp_directions_from_positions(positions.positions_px[ok])

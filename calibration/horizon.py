@@ -123,4 +123,4 @@ def rim_of_horizon(scan: StackScan, centre, radius: float, f_px: float,
         hu, hv, hr = fit_circle_kasa(c + r * tt[:, None] * ray[cols])
         c = c + (seen_c - np.array([hu, hv]))
         r = r * seen_r / hr
-    return (c - scan.offset_px) / s, r / s
+    return scan.to_reduced(c), r / s

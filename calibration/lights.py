@@ -89,7 +89,8 @@ def choose_light_model(directions: np.ndarray, uncertainty_deg: np.ndarray, *,
     For every frame seen by two or more spheres the largest pairwise angle is compared with
     ``sqrt(σ_a² + σ_b²)``; near is chosen when the median ratio exceeds ``ratio_threshold``
     and the median disagreement exceeds ``min_disagreement_deg``, and, given ``meet_deg``
-    (how closely the rays meet: :func:`calibration.near.rays_meet_deg`), where that is at
+    (how closely the rays meet: :attr:`calibration.near.Positions.median_residual_deg`),
+    where that is at
     most the disagreement over :data:`MEET_RATIO`: parallax makes the rays meet at the
     LEDs, a bias of the spheres' fits does not.
     """
@@ -123,14 +124,14 @@ def choose_light_model(directions: np.ndarray, uncertainty_deg: np.ndarray, *,
                f"no light seen by two of the {s_count} spheres")
         return ModelChoice("directional", f"{why}: one direction per frame, no parallax to "
                            "measure", None, None)
-    if (med_r > ratio_threshold and med_d > min_disagreement_deg and meet_deg is not None
-            and meet_deg * MEET_RATIO > med_d):
-        return ModelChoice("directional", f"the spheres disagree by {med_d:.2f}° (median over "
-                           f"frames, {med_r:.1f}× their expected spread), but their rays meet "
-                           f"no closer ({meet_deg:.2f}° median at the point nearest them, more "
-                           f"than 1/{MEET_RATIO:g} of it): a bias of the spheres' fits, not "
-                           f"parallax; the lights are taken as far", med_d, med_r)
     if med_r > ratio_threshold and med_d > min_disagreement_deg:
+        if meet_deg is not None and meet_deg * MEET_RATIO > med_d:
+            return ModelChoice("directional", f"the spheres disagree by {med_d:.2f}° (median "
+                               f"over frames, {med_r:.1f}× their expected spread), but their "
+                               f"rays meet no closer ({meet_deg:.2f}° median at the point "
+                               f"nearest them, more than 1/{MEET_RATIO:g} of it): a bias of "
+                               f"the spheres' fits, not parallax; the lights are taken as far",
+                               med_d, med_r)
         met = "" if meet_deg is None else f", and their rays meet within {meet_deg:.2f}°"
         return ModelChoice("near", f"the spheres disagree by {med_d:.2f}° (median over frames), "
                            f"{med_r:.1f}× their expected spread{met}: the lights are near; 3D "

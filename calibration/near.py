@@ -26,6 +26,13 @@ class Positions:
     conditioning: np.ndarray
     far: np.ndarray
 
+    @property
+    def median_residual_deg(self) -> float | None:
+        """How closely the rays meet: the median of ``residual_deg`` over the frames with
+        two or more rays; None where there is none."""
+        ok = np.isfinite(self.residual_deg)
+        return float(np.median(self.residual_deg[ok])) if ok.any() else None
+
 
 def reflection_points_px(center_px, radius_px: float, normals: np.ndarray,
                          size_px: tuple[int, int]) -> np.ndarray:
@@ -42,13 +49,11 @@ def ray_origins(spheres, normals: np.ndarray, size_px: tuple[int, int]) -> np.nd
                      for k, s in enumerate(spheres)])
 
 
-def rays_meet_deg(spheres, normals: np.ndarray, directions: np.ndarray,
-                  size_px: tuple[int, int]) -> float | None:
-    """How closely the spheres' rays to each light meet: the median over the frames seen
-    by two or more spheres of the rays' RMS angle to the point nearest them all
-    (:func:`intersect_rays`), degrees; None where no frame is seen twice."""
-    res = intersect_rays(ray_origins(spheres, normals, size_px), directions).residual_deg
-    return float(np.nanmedian(res)) if np.isfinite(res).any() else None
+def light_rays(spheres, normals: np.ndarray, directions: np.ndarray,
+               size_px: tuple[int, int]) -> Positions:
+    """The spheres' rays to each frame's light (:func:`ray_origins`, ``directions``
+    (S, N, 3)) intersected by least squares (:func:`intersect_rays`)."""
+    return intersect_rays(ray_origins(spheres, normals, size_px), directions)
 
 
 def intersect_rays(origins: np.ndarray, directions: np.ndarray) -> Positions:
@@ -152,17 +157,14 @@ def lp_directions_from_positions(positions_px: np.ndarray) -> np.ndarray:
     return p / np.linalg.norm(p, axis=1, keepdims=True)
 
 
-def near_field(spheres, normals: np.ndarray, directions: np.ndarray, fused: np.ndarray,
-               names: list[str], size_px: tuple[int, int], grid: int):
-    """Light positions by least-squares ray intersection over the spheres, and the per-pixel
-    light field they give.
+def near_field(positions: Positions, fused: np.ndarray, names: list[str],
+               size_px: tuple[int, int], grid: int) -> LightField:
+    """The per-pixel light field of the light positions (:func:`light_rays`).
 
-    ``normals``/``directions`` (S, N, 3) per sphere and frame, ``fused`` (N, 3) the fused
-    directions. A lit frame with fewer than two rays gets its fused direction at the median
-    distance, an unlit one the zenith (its field is never used). Returns (Positions,
-    LightField).
+    ``fused`` (N, 3) the fused directions: a lit frame with fewer than two rays gets its
+    fused direction at the median distance, an unlit one the zenith (its field is never
+    used).
     """
-    positions = intersect_rays(ray_origins(spheres, normals, size_px), directions)
     ok = np.isfinite(positions.positions_px[:, 0])
     lit = np.isfinite(fused[:, 0])
     fill = positions.positions_px.copy()
@@ -171,4 +173,4 @@ def near_field(spheres, normals: np.ndarray, directions: np.ndarray, fused: np.n
         fill[~ok & lit] = fused[~ok & lit] * med_r
     fill[~lit] = np.array([0.0, 0.0, 1.0]) * float(np.nanmedian(
         np.linalg.norm(fill[lit], axis=1)))
-    return positions, near_lightfield(names, fill, size_px, grid=grid)
+    return near_lightfield(names, fill, size_px, grid=grid)

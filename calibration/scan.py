@@ -60,6 +60,10 @@ class StackScan:
         """Reduced-stack pixel coordinates → full-resolution pixel coordinates."""
         return np.asarray(uv_reduced, dtype=np.float64) * self.scale + self.offset_px
 
+    def to_reduced(self, uv_full):
+        """Full-resolution pixel coordinates → reduced-stack pixel coordinates."""
+        return (np.asarray(uv_full, dtype=np.float64) - self.offset_px) / self.scale
+
     @property
     def n_frames(self) -> int:
         return int(self.gray.shape[0])

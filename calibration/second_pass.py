@@ -18,7 +18,7 @@ from calibration.affine_use import affine_stage
 from calibration.drift_use import MIN_MATCH, decide_refined, refine_with_lights
 from calibration.highlights import Highlight
 from calibration.lights import FusedLights, choose_light_model, fuse_directions
-from calibration.near import near_field
+from calibration.near import light_rays, near_field
 from calibration.per_sphere import sphere_directions, sphere_highlights
 from calibration.register import warps_from_shifts
 from calibration.rim_drift import rims_for_untrusted, rims_in_every_frame
@@ -210,8 +210,9 @@ def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
         if len(spheres) >= 2 and opt.light_model in ("auto", "near") and choose_light_model(
                 first.directions, first.uncertainty_deg,
                 requested=opt.light_model).chosen == "near":
-            field = near_field(spheres, first.normals, first.directions,
-                               first.fused.directions, names, scan.size_px, opt.grid)[1]
+            field = near_field(light_rays(spheres, first.normals, first.directions,
+                                          scan.size_px),
+                               first.fused.directions, names, scan.size_px, opt.grid)
         refined = refine_with_lights(scan, spheres, graph_raw, first.fused.directions,
                                      lightfield=field)
         if (field is not None and refined is not None and not refined.credible

@@ -299,7 +299,7 @@ def _search_registered(scan: StackScan, shifts_px: np.ndarray, old: Sphere,
     longer spread past the circle): full-resolution centre and radius."""
     s = float(scan.scale)
     n, h, w = scan.reduced.shape
-    c = (np.asarray(old.center_px, np.float64) - scan.offset_px) / s
+    c = scan.to_reduced(old.center_px)
     r = old.radius_px / s
     # the smeared fit may have shrunk by up to about the largest drift
     drift = float(np.abs(shifts_px).max()) / s

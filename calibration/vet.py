@@ -131,7 +131,7 @@ def shading_residuals(reduced: np.ndarray, discs_px: list[tuple[float, float, fl
 
 
 def vet_candidates(directions: np.ndarray, *, origins: np.ndarray | None = None,
-                   shading: np.ndarray | None = None, min_coverage: float = 0.5,
+                   shading: np.ndarray | None = None, min_coverage: float = MIN_LIT_SHARE,
                    agree_deg: float = 25.0) -> tuple[np.ndarray, list[str | None]]:
     """Which sphere candidates to keep.
 
@@ -144,8 +144,8 @@ def vet_candidates(directions: np.ndarray, *, origins: np.ndarray | None = None,
     shading : (S,) each candidate's :func:`shading_residuals`; with it, where no two
         candidates agree, the one whose lights explain the shading markedly better
         (:data:`SHADING_RATIO`) is kept and the others rejected.
-    min_coverage : a candidate must have a highlight in at least this fraction of the frames
-        of the best-covered candidate (and in :data:`MIN_LIT_SHARE` of all frames).
+    min_coverage : a candidate must have a highlight in at least this fraction of all the
+        frames (and in at least 3).
     agree_deg : two candidates agree when the median angle between their directions over
         common frames is at most this. Spheres far apart under a near dome (radius 3× the
         field width) differ by up to ~20°; a glossy object's glints by tens of degrees.
@@ -164,7 +164,7 @@ def vet_candidates(directions: np.ndarray, *, origins: np.ndarray | None = None,
     valid = np.all(np.isfinite(d), axis=2).sum(axis=1)
     best = int(valid.max())
     for k in range(s_count):
-        if valid[k] < max(3, min_coverage * best, MIN_LIT_SHARE * n):
+        if valid[k] < max(3, min_coverage * n):
             keep[k] = False
             than = "" if valid[k] == best else f"; best candidate {best}"
             reasons[k] = (f"a highlight in only {valid[k]} of {n} frames (a sphere shows one "
@@ -231,12 +231,13 @@ def drop_rejected(spheres: list, highlights: list, arrays: list[np.ndarray],
     the same way; the kept spheres and their highlights are renumbered 1..K. ``normals``
     (S, N, 3) place each ray on its sphere; ``scan``'s reduced stack gives the shading.
     """
-    origins = ray_origins(spheres, normals, scan.size_px)
-    discs = [((s.center_px[0] - scan.offset_px) / scan.scale,
-              (s.center_px[1] - scan.offset_px) / scan.scale, s.radius_px / scan.scale)
-             for s in spheres]
-    keep, reasons = vet_candidates(directions, origins=origins,
-                                   shading=shading_residuals(scan.reduced, discs, directions))
+    shading = None
+    if len(spheres) > 1:   # only candidates that disagree are judged by their shading
+        discs = [(*scan.to_reduced(s.center_px), s.radius_px / scan.scale) for s in spheres]
+        shading = shading_residuals(scan.reduced, discs, directions)
+    keep, reasons = vet_candidates(directions, origins=ray_origins(spheres, normals,
+                                                                   scan.size_px),
+                                   shading=shading)
     rejected = [Rejection((round(s.center_px[0], 2), round(s.center_px[1], 2)),
                           round(s.radius_px, 2), r)
                 for s, r, k in zip(spheres, reasons, keep, strict=True) if not k]

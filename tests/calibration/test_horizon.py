@@ -11,13 +11,17 @@ from calibration.horizon import horizon_fractions, rim_of_horizon
 
 
 class _Scan:
-    """The two things of a StackScan that the horizon test reads."""
+    """The things of a StackScan that the horizon test reads."""
 
     scale = 1
     size_px = (512, 512)
 
     @staticmethod
     def to_full(uv):
+        return np.asarray(uv, np.float64)
+
+    @staticmethod
+    def to_reduced(uv):
         return np.asarray(uv, np.float64)
 
 
