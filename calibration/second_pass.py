@@ -207,12 +207,13 @@ def second_pass(scan: StackScan, opt, first: SpherePass, used_px: np.ndarray, *,
     spheres = first.spheres
     if graph_over or opt.align == "affine":
         # near lights: the prediction uses each pixel's light (the provisional field)
-        if len(spheres) >= 2 and opt.light_model in ("auto", "near") and choose_light_model(
-                first.directions, first.uncertainty_deg,
-                requested=opt.light_model).chosen == "near":
-            field = near_field(light_rays(spheres, first.normals, first.directions,
-                                          scan.size_px),
-                               first.fused.directions, names, scan.size_px, opt.grid)
+        if len(spheres) >= 2 and opt.light_model in ("auto", "near"):
+            rays = light_rays(spheres, first.normals, first.directions, scan.size_px)
+            if choose_light_model(first.directions, first.uncertainty_deg,
+                                  requested=opt.light_model,
+                                  meet_deg=rays.median_residual_deg).chosen == "near":
+                field = near_field(rays, first.fused.directions, names, scan.size_px,
+                                   opt.grid)
         refined = refine_with_lights(scan, spheres, graph_raw, first.fused.directions,
                                      lightfield=field)
         if (field is not None and refined is not None and not refined.credible

@@ -236,3 +236,29 @@ def test_glossy_corner_sphere_cone_read_with_one_fresnel_offset(tmp_path_factory
     print(f"2_36 glossy corner sphere: lights mean {np.nanmean(err):.3f}° max "
           f"{np.nanmax(err):.3f}°")
     assert np.nanmean(err) <= 0.5 and np.nanmax(err) <= 1.2
+
+
+@pytest.mark.slow
+def test_no_provisional_near_field_from_spheres_whose_rays_miss(tmp_path_factory):
+    """Stress scene 2_1: four 125 px chrome spheres on a wood relief, 105 mm lens,
+    drifting 4.4 px. The first pass's spheres disagree beyond their spread by a bias of
+    their fits, and the drift refinement was given a near field built from them; its
+    shifts left one circle 1.6 px off its visible outline: fused lights 0.17° / 2.83°
+    mean / max. Their rays do not meet, so the refinement gets no near field either:
+    measured circles within 0.05 px, lights 0.11° / 1.12°."""
+    from rtiacq.bench.stress import visible_circle_px
+
+    folder = scene(tmp_path_factory, size_px=(640, 640), lights="49", spheres=4,
+                   sphere_diameter_px=125.5, sphere_kind="chrome", material="wood",
+                   drift_px=4.4, focal_mm=105.0, mm_per_px=0.0324, relief_mm=3.73,
+                   vignetting=True, seed=1)
+    t = truth(folder)
+    res = calibrate(folder / "frames", CalibrationOptions())
+    assert len(res.spheres) == 4 and res.model.chosen == "directional"
+    for s in res.spheres:
+        seen_c, seen_r = visible_circle_px(true_sphere(t, s.center_px), t)
+        assert np.hypot(*np.subtract(s.center_px, seen_c)) < 0.2
+        assert abs(s.radius_px - seen_r) < 0.2
+    err = light_error_deg(res, t)
+    print(f"2_1 chrome drifting: lights mean {err.mean():.3f}° max {err.max():.3f}°")
+    assert err.mean() <= 0.2 and err.max() <= 1.6
